@@ -1,0 +1,33 @@
+"""spnkit: fast, general Sum-Product Networks (structure DSL, numba kernels, learning)."""
+
+from .errors import ConfigError, InvalidStructureError, ModelFileError, PluginError, SpnkitError
+from .structure import (
+    Bernoulli,
+    Categorical,
+    Gaussian,
+    Indicator,
+    Leaf,
+    Node,
+    Product,
+    Sum,
+    topological_order,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Bernoulli",
+    "Categorical",
+    "ConfigError",
+    "Gaussian",
+    "Indicator",
+    "InvalidStructureError",
+    "Leaf",
+    "ModelFileError",
+    "Node",
+    "PluginError",
+    "Product",
+    "SpnkitError",
+    "Sum",
+    "topological_order",
+]

@@ -1,0 +1,27 @@
+"""Structure IR (immutable nodes) and the passes that inspect it."""
+
+from .nodes import (
+    Bernoulli,
+    Categorical,
+    Gaussian,
+    Indicator,
+    Leaf,
+    Node,
+    Product,
+    Sum,
+    mask_to_scope,
+    topological_order,
+)
+
+__all__ = [
+    "Bernoulli",
+    "Categorical",
+    "Gaussian",
+    "Indicator",
+    "Leaf",
+    "Node",
+    "Product",
+    "Sum",
+    "mask_to_scope",
+    "topological_order",
+]
