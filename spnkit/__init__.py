@@ -10,7 +10,9 @@ from .structure import (
     Node,
     Product,
     Sum,
+    ValidityReport,
     topological_order,
+    validate,
 )
 
 __version__ = "0.1.0"
@@ -29,5 +31,7 @@ __all__ = [
     "Product",
     "SpnkitError",
     "Sum",
+    "ValidityReport",
     "topological_order",
+    "validate",
 ]

@@ -12,6 +12,7 @@ from .nodes import (
     mask_to_scope,
     topological_order,
 )
+from .validity import ValidityReport, validate
 
 __all__ = [
     "Bernoulli",
@@ -22,6 +23,8 @@ __all__ = [
     "Node",
     "Product",
     "Sum",
+    "ValidityReport",
     "mask_to_scope",
     "topological_order",
+    "validate",
 ]

@@ -22,16 +22,16 @@ import numpy as np
 from ..errors import InvalidStructureError
 
 __all__ = [
-    "Node",
-    "Leaf",
-    "Indicator",
-    "Categorical",
     "Bernoulli",
+    "Categorical",
     "Gaussian",
-    "Sum",
+    "Indicator",
+    "Leaf",
+    "Node",
     "Product",
-    "topological_order",
+    "Sum",
     "mask_to_scope",
+    "topological_order",
 ]
 
 
@@ -58,7 +58,7 @@ def _check_var(var: Any) -> int:
 class Node:
     """Base class of all structure nodes (immutable, identity-hashed)."""
 
-    __slots__ = ("name", "scope_mask", "_frozen")
+    __slots__ = ("_frozen", "name", "scope_mask")
 
     kind: str = "node"
 
@@ -97,10 +97,38 @@ class Node:
 
 
 class Leaf(Node):
-    """A univariate distribution (or indicator) over variable ``var``."""
+    """A univariate distribution (or indicator) over variable ``var``.
+
+    **Leaf protocol.** Every leaf type carries its own *vectorised* evaluator as
+    class-level methods, so :func:`spnkit.compile` can evaluate all leaves of one type
+    with a single call per batch (never one Python call per node). A third-party leaf
+    type subclasses :class:`Leaf`, sets ``kind`` (a unique registry name) and
+    ``value_type`` and implements:
+
+    - ``num_states`` (instance attribute/property): K for categorical leaves, ``None``
+      for real ones (or when unknown, as for an :class:`Indicator` without it).
+    - ``check_params(self)``: raise :class:`InvalidStructureError` (naming
+      ``self.label()``) when a parameter is out of range.
+    - ``pack(cls, leaves) -> dict[str, np.ndarray]``: parameters of ``m`` leaves as
+      numeric arrays whose first axis has length ``m`` (saved as-is in model files).
+    - ``unpack(cls, params, i, var, name) -> Leaf``: rebuild leaf ``i`` from packed
+      parameters (used by ``CompiledSPN.to_ir`` and loading).
+    - ``log_prob(values, params) -> (n, m)``: ``values[:, j]`` is the data column of
+      leaf ``j``'s variable (float64; missing = NaN for real and -1 for categorical
+      variables); missing entries must give 0 (marginalised).
+    - ``max_log_prob(params) -> (m,)``: log density at the mode (used by MPE for a
+      missing variable).
+    - ``mode(params) -> (m,)``: the most probable value of each leaf.
+    - ``sample(params, idx, rng) -> (r,)``: one draw from leaf ``idx[t]`` for each ``t``.
+    - ``suff_stats(values, resp, params) -> dict[str, np.ndarray]`` (optional, for
+      EM): responsibility-weighted sufficient statistics summed over the batch
+      (``resp[:, j]`` is P(leaf j used | x) or 0/1 for hard EM; missing values excluded).
+    """
 
     __slots__ = ("var",)
     kind = "leaf"
+    #: "categorical" (integer states 0..K-1, missing = -1) or "real" (missing = NaN)
+    value_type: str = "categorical"
 
     def __init__(self, var: int, name: str | None = None) -> None:
         super().__init__(name)
@@ -112,11 +140,57 @@ class Leaf(Node):
         base = super().label()
         return f"{base} (var {self.var})"
 
+    num_states: int | None = None
+
+    def check_params(self) -> None:
+        """Raise :class:`InvalidStructureError` if a parameter is out of range."""
+
+    @classmethod
+    def pack(cls, leaves: Sequence[Leaf]) -> dict[str, np.ndarray]:
+        raise NotImplementedError(f"{cls.__name__}.pack")
+
+    @classmethod
+    def unpack(cls, params: dict[str, np.ndarray], i: int, var: int, name: str | None) -> Leaf:
+        raise NotImplementedError(f"{cls.__name__}.unpack")
+
+    @staticmethod
+    def log_prob(values: np.ndarray, params: dict[str, np.ndarray]) -> np.ndarray:
+        raise NotImplementedError("log_prob")
+
+    @staticmethod
+    def max_log_prob(params: dict[str, np.ndarray]) -> np.ndarray:
+        raise NotImplementedError("max_log_prob")
+
+    @staticmethod
+    def mode(params: dict[str, np.ndarray]) -> np.ndarray:
+        raise NotImplementedError("mode")
+
+    @staticmethod
+    def sample(
+        params: dict[str, np.ndarray], idx: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
+        raise NotImplementedError("sample")
+
+    @staticmethod
+    def suff_stats(
+        values: np.ndarray, resp: np.ndarray, params: dict[str, np.ndarray]
+    ) -> dict[str, np.ndarray]:
+        return {}
+
+
+def _categorical_index(values: np.ndarray, k: np.ndarray | int) -> tuple[np.ndarray, np.ndarray]:
+    """Integer states and an 'observed and in range' mask for categorical columns."""
+    v = np.nan_to_num(values, nan=-1.0)
+    obs = v >= 0
+    idx = np.where(obs, v, 0).astype(np.int64)
+    inr = obs & (idx < k)
+    return np.where(inr, idx, 0), inr
+
 
 class Indicator(Leaf):
     """lambda[X_var = state]: 1 when the variable takes ``state`` (or is missing)."""
 
-    __slots__ = ("state", "num_states")
+    __slots__ = ("num_states", "state")
     kind = "indicator"
 
     def __init__(
@@ -135,6 +209,53 @@ class Indicator(Leaf):
 
     def _repr(self) -> str:
         return f"Indicator(var={self.var}, state={self.state}, name={self.name!r})"
+
+    def check_params(self) -> None:
+        if self.state < 0:
+            raise InvalidStructureError(
+                f"{self.label()}: state must be >= 0, got {self.state}"
+            )
+        if self.num_states is not None:
+            if self.num_states < 1:
+                raise InvalidStructureError(
+                    f"{self.label()}: num_states must be >= 1, got {self.num_states}"
+                )
+            if self.state >= self.num_states:
+                raise InvalidStructureError(
+                    f"{self.label()}: state must be in [0, {self.num_states}), got {self.state}"
+                )
+
+    @classmethod
+    def pack(cls, leaves: Sequence[Leaf]) -> dict[str, np.ndarray]:
+        return {
+            "state": np.array([lf.state for lf in leaves], dtype=np.int64),
+            "num_states": np.array(
+                [-1 if lf.num_states is None else lf.num_states for lf in leaves], dtype=np.int64
+            ),
+        }
+
+    @classmethod
+    def unpack(cls, params, i, var, name):
+        k = int(params["num_states"][i])
+        return cls(var, int(params["state"][i]), None if k < 0 else k, name=name)
+
+    @staticmethod
+    def log_prob(values, params):
+        v = np.nan_to_num(values, nan=-1.0)
+        ok = (v < 0) | (v == params["state"][None, :])
+        return np.where(ok, 0.0, -np.inf)
+
+    @staticmethod
+    def max_log_prob(params):
+        return np.zeros(params["state"].shape[0])
+
+    @staticmethod
+    def mode(params):
+        return params["state"].astype(np.float64)
+
+    @staticmethod
+    def sample(params, idx, rng):
+        return params["state"][idx].astype(np.float64)
 
 
 class Categorical(Leaf):
@@ -161,6 +282,69 @@ class Categorical(Leaf):
     def _repr(self) -> str:
         return f"Categorical(var={self.var}, probs={self.probs.tolist()}, name={self.name!r})"
 
+    def check_params(self) -> None:
+        p = self.probs
+        if not np.all(np.isfinite(p)) or np.any(p < 0) or np.any(p > 1):
+            raise InvalidStructureError(
+                f"{self.label()}: probs must be finite and in [0, 1], got {p.tolist()[:10]}"
+            )
+        if abs(p.sum() - 1.0) > 1e-6:
+            raise InvalidStructureError(
+                f"{self.label()}: probs must sum to 1, got sum {p.sum():.9g}"
+            )
+
+    @classmethod
+    def pack(cls, leaves):
+        k = max(lf.num_states for lf in leaves)
+        probs = np.zeros((len(leaves), k))
+        for j, lf in enumerate(leaves):
+            probs[j, : lf.num_states] = lf.probs
+        return {
+            "probs": probs,
+            "num_states": np.array([lf.num_states for lf in leaves], dtype=np.int64),
+        }
+
+    @classmethod
+    def unpack(cls, params, i, var, name):
+        k = int(params["num_states"][i])
+        return cls(var, params["probs"][i, :k], name=name)
+
+    @staticmethod
+    def log_prob(values, params):
+        probs = params["probs"]
+        idx, inr = _categorical_index(values, params["num_states"][None, :])
+        cols = np.arange(probs.shape[0])[None, :]
+        with np.errstate(divide="ignore"):
+            lp = np.log(probs[cols, idx])
+        obs = ~(np.isnan(values) | (values < 0))
+        return np.where(obs, np.where(inr, lp, -np.inf), 0.0)
+
+    @staticmethod
+    def max_log_prob(params):
+        with np.errstate(divide="ignore"):
+            return np.log(params["probs"].max(axis=1))
+
+    @staticmethod
+    def mode(params):
+        return params["probs"].argmax(axis=1).astype(np.float64)
+
+    @staticmethod
+    def sample(params, idx, rng):
+        p = params["probs"][idx]
+        c = np.cumsum(p, axis=1)
+        u = rng.random(len(idx)) * c[:, -1]
+        return (u[:, None] >= c).sum(axis=1).clip(0, p.shape[1] - 1).astype(np.float64)
+
+    @staticmethod
+    def suff_stats(values, resp, params):
+        """``counts[j, k]`` = sum of responsibilities of leaf j where the value is k."""
+        m, k = params["probs"].shape
+        idx, inr = _categorical_index(values, params["num_states"][None, :])
+        counts = np.zeros((m, k))
+        cols = np.broadcast_to(np.arange(m)[None, :], idx.shape)
+        np.add.at(counts, (cols[inr], idx[inr]), resp[inr])
+        return {"counts": counts}
+
 
 class Bernoulli(Leaf):
     """Bernoulli distribution: P(X_var = 1) = p, P(X_var = 0) = 1 - p."""
@@ -181,12 +365,57 @@ class Bernoulli(Leaf):
     def _repr(self) -> str:
         return f"Bernoulli(var={self.var}, p={self.p}, name={self.name!r})"
 
+    def check_params(self) -> None:
+        if not (0.0 <= self.p <= 1.0):
+            raise InvalidStructureError(f"{self.label()}: p must be in [0, 1], got {self.p}")
+
+    @classmethod
+    def pack(cls, leaves):
+        return {"p": np.array([lf.p for lf in leaves], dtype=np.float64)}
+
+    @classmethod
+    def unpack(cls, params, i, var, name):
+        return cls(var, float(params["p"][i]), name=name)
+
+    @staticmethod
+    def log_prob(values, params):
+        p = params["p"][None, :]
+        v = np.nan_to_num(values, nan=-1.0)
+        with np.errstate(divide="ignore"):
+            lp = np.where(v == 1, np.log(p), np.where(v == 0, np.log1p(-p), -np.inf))
+        return np.where(v < 0, 0.0, lp)
+
+    @staticmethod
+    def max_log_prob(params):
+        p = params["p"]
+        return np.log(np.maximum(p, 1 - p))
+
+    @staticmethod
+    def mode(params):
+        return (params["p"] > 0.5).astype(np.float64)
+
+    @staticmethod
+    def sample(params, idx, rng):
+        return (rng.random(len(idx)) < params["p"][idx]).astype(np.float64)
+
+    @staticmethod
+    def suff_stats(values, resp, params):
+        """``counts[j, k]`` for k in {0, 1}."""
+        v = np.nan_to_num(values, nan=-1.0)
+        return {
+            "counts": np.stack(
+                [(resp * (v == 0)).sum(axis=0), (resp * (v == 1)).sum(axis=0)], axis=1
+            )
+        }
+
 
 class Gaussian(Leaf):
     """Univariate normal distribution N(mean, std**2) over a real-valued variable."""
 
     __slots__ = ("mean", "std")
     kind = "gaussian"
+    value_type = "real"
+    num_states = None
 
     def __init__(self, var: int, mean: float, std: float, name: str | None = None) -> None:
         super().__init__(var, name)
@@ -202,6 +431,55 @@ class Gaussian(Leaf):
 
     def _repr(self) -> str:
         return f"Gaussian(var={self.var}, mean={self.mean}, std={self.std}, name={self.name!r})"
+
+    def check_params(self) -> None:
+        if not math.isfinite(self.mean):
+            raise InvalidStructureError(f"{self.label()}: mean must be finite, got {self.mean}")
+        if not (math.isfinite(self.std) and self.std > 0):
+            raise InvalidStructureError(
+                f"{self.label()}: std must be finite and > 0, got {self.std}"
+            )
+
+    @classmethod
+    def pack(cls, leaves):
+        return {
+            "mean": np.array([lf.mean for lf in leaves], dtype=np.float64),
+            "std": np.array([lf.std for lf in leaves], dtype=np.float64),
+        }
+
+    @classmethod
+    def unpack(cls, params, i, var, name):
+        return cls(var, float(params["mean"][i]), float(params["std"][i]), name=name)
+
+    @staticmethod
+    def log_prob(values, params):
+        mu, sd = params["mean"][None, :], params["std"][None, :]
+        z = (values - mu) / sd
+        lp = -0.5 * z * z - np.log(sd) - _HALF_LOG_2PI
+        return np.where(np.isnan(values), 0.0, lp)
+
+    @staticmethod
+    def max_log_prob(params):
+        return -np.log(params["std"]) - _HALF_LOG_2PI
+
+    @staticmethod
+    def mode(params):
+        return params["mean"].copy()
+
+    @staticmethod
+    def sample(params, idx, rng):
+        return params["mean"][idx] + params["std"][idx] * rng.standard_normal(len(idx))
+
+    @staticmethod
+    def suff_stats(values, resp, params):
+        """``moments[j]`` = (sum r, sum r x, sum r x^2) over observed values."""
+        obs = ~np.isnan(values)
+        r = np.where(obs, resp, 0.0)
+        x = np.where(obs, values, 0.0)
+        return {"moments": np.stack([r.sum(0), (r * x).sum(0), (r * x * x).sum(0)], axis=1)}
+
+
+_HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
 
 
 def _check_children(children: Iterable[Node], owner: str) -> tuple[Node, ...]:
