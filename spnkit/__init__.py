@@ -14,6 +14,8 @@ from .structure import (
     topological_order,
     validate,
 )
+from .hookspecs import hookimpl
+from .tasks import Task
 
 __version__ = "0.1.0"
 
@@ -30,8 +32,10 @@ __all__ = [
     "PluginError",
     "Product",
     "SpnkitError",
+    "Task",
     "Sum",
     "ValidityReport",
+    "hookimpl",
     "topological_order",
     "validate",
 ]
