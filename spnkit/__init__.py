@@ -1,6 +1,8 @@
 """spnkit: fast, general Sum-Product Networks (structure DSL, numba kernels, learning)."""
 
+from .compiled import CompiledSPN, compile
 from .errors import ConfigError, InvalidStructureError, ModelFileError, PluginError, SpnkitError
+from .hookspecs import hookimpl
 from .structure import (
     Bernoulli,
     Categorical,
@@ -14,7 +16,6 @@ from .structure import (
     topological_order,
     validate,
 )
-from .hookspecs import hookimpl
 from .tasks import Task
 
 __version__ = "0.1.0"
@@ -22,6 +23,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Bernoulli",
     "Categorical",
+    "CompiledSPN",
     "ConfigError",
     "Gaussian",
     "Indicator",
@@ -32,9 +34,10 @@ __all__ = [
     "PluginError",
     "Product",
     "SpnkitError",
-    "Task",
     "Sum",
+    "Task",
     "ValidityReport",
+    "compile",
     "hookimpl",
     "topological_order",
     "validate",

@@ -1,0 +1,37 @@
+"""Numba settings, decided in one place (as stumpy's ``config.py``).
+
+- ``cache=True``: compiled kernels are stored next to the sources, so a new process
+  loads them instead of compiling (cached start-up well under a second).
+- ``parallel=True``: kernels use ``prange`` over batch chunks.
+- ``FASTMATH``: reassociation/contraction/approximate functions, but *not* the
+  ``nnan``/``ninf`` flags, because the kernels rely on ``-inf`` (log 0) and NaN checks.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numba
+
+CACHE = os.environ.get("SPNKIT_NUMBA_CACHE", "1") != "0"
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+#: options for kernels that run parallel over batch chunks
+PARALLEL_OPTS = dict(cache=CACHE, parallel=True, fastmath=FASTMATH, nogil=False)
+#: options for serial helpers called from kernels
+SERIAL_OPTS = dict(cache=CACHE, fastmath=FASTMATH)
+
+
+def njit_parallel(fn):
+    """Decorate a batch-parallel kernel with the project's numba options."""
+    return numba.njit(**PARALLEL_OPTS)(fn)
+
+
+def njit_serial(fn):
+    """Decorate a serial (inlined into kernels) helper with the project's options."""
+    return numba.njit(**SERIAL_OPTS)(fn)
+
+
+def num_threads() -> int:
+    """Number of threads the parallel kernels use."""
+    return numba.get_num_threads()

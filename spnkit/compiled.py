@@ -1,0 +1,844 @@
+"""Compile the structure IR into flat arrays and query it with cached numba kernels.
+
+``net = spnkit.compile(root)`` validates ``root`` (an invalid network never
+compiles) and lays it out as arrays:
+
+- nodes in topological order (children before parents, root last), grouped into
+  *scale groups* (see :mod:`spnkit.kernels.scaled`) that also serve as layers;
+- ``kind`` codes (0 indicator, 1 other leaf, 2 sum, 3 product), CSR children
+  ``child_ptr`` / ``child_idx``, ``log_weights`` aligned with ``child_idx``
+  (0 for product edges);
+- leaf tables: ``leaf_var``, ``leaf_state`` for indicators; other leaves are
+  grouped by leaf type (one vectorised ``log_prob`` call per type per batch) and
+  their packed parameters kept per type.
+
+Sum weights as a flat vector: ``net.weights`` holds one weight per *sum edge*,
+sum nodes in compiled order and each node's children in IR order; sum node
+``net.sum_nodes[i]`` owns ``net.weights[net.sum_edge_ptr[i]:net.sum_edge_ptr[i+1]]``
+and ``net.sum_edge_pos`` maps every sum edge to its position in ``child_idx``. All
+edge statistics (``expected_counts``, ``mpe_counts``) are aligned with
+``net.weights``.
+
+Queries run batched, in chunks (bounded memory), parallel over chunks. Default
+``method="scaled"``: float32 scaled linear-domain arithmetic with exact fallback to
+the float64 log-space path for rows that could underflow; ``method="log"``: the
+float64 log-space reference path.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import _numba_config
+from .kernels.downward import mpe_kernel
+from .kernels.logspace import backward_kernel, log_likelihood_kernel, sample_kernel
+from .kernels.scaled import scaled_ll_kernel
+from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
+from .structure.validity import ValidityReport, validate
+
+__all__ = ["CompiledSPN", "compile"]
+
+KIND_INDICATOR, KIND_LEAF, KIND_SUM, KIND_PRODUCT = 0, 1, 2, 3
+VAR_UNUSED, VAR_CATEGORICAL, VAR_REAL = 0, 1, 2
+_METHODS = ("scaled", "log")
+#: rows per kernel call (bounds the memory of leaf tables and outputs)
+ROWS_PER_CALL = 16384
+#: batch columns of a node-major chunk buffer
+SCALED_CHUNK = 64
+LOG_CHUNK = 16
+
+
+class _LeafTable:
+    """All leaves of one (non-indicator) leaf type: columns col0..col0+m of LP."""
+
+    __slots__ = ("cls", "col0", "names", "nodes", "params", "vars")
+
+    def __init__(self, cls, col0, nodes, vars_, params, names):
+        self.cls = cls
+        self.col0 = col0
+        self.nodes = nodes
+        self.vars = vars_
+        self.params = params
+        self.names = names
+
+    @property
+    def size(self) -> int:
+        return int(self.vars.shape[0])
+
+    def copy(self) -> _LeafTable:
+        return _LeafTable(self.cls, self.col0, self.nodes.copy(), self.vars.copy(),
+                          {k: v.copy() for k, v in self.params.items()}, list(self.names))
+
+
+def compile(root: Node, normalize: bool = False) -> CompiledSPN:
+    """Validate ``root`` and compile it into a :class:`CompiledSPN`.
+
+    ``normalize=True`` accepts sum weights that do not sum to one and normalises them.
+    """
+    report = validate(root, normalize=normalize)
+    order = topological_order(root)
+    return CompiledSPN._from_order(order, report)
+
+
+def _group_layout(order: list[Node]):
+    """Assign scale groups; returns (group id per node position, group kinds, keys)."""
+    key_to_gid: dict[tuple, int] = {}
+    gkinds: list[int] = []
+    gins: list[tuple[int, ...]] = []
+    gid_of: dict[int, int] = {}
+    node_gid = np.empty(len(order), dtype=np.int64)
+
+    def gid_for(key, kind, ins):
+        g = key_to_gid.get(key)
+        if g is None:
+            g = len(gkinds)
+            key_to_gid[key] = g
+            gkinds.append(kind)
+            gins.append(ins)
+        return g
+
+    gid_for(("unit",), 0, ())
+    for i, node in enumerate(order):
+        if type(node) is Indicator:
+            g = 0
+        elif isinstance(node, Leaf):
+            g = gid_for(("leaf", node.var), 1, ())
+        elif isinstance(node, Product):
+            ins = tuple(sorted(gid_of[id(c)] for c in node.children))
+            g = gid_for(("prod", ins), 3, ins)
+        else:
+            ins = tuple(sorted({gid_of[id(c)] for c in node.children}))
+            g = gid_for(("sum", node.scope_mask, ins), 2, ins)
+        gid_of[id(node)] = g
+        node_gid[i] = g
+    return node_gid, gkinds, gins
+
+
+class CompiledSPN:
+    """A compiled, queryable SPN (flat arrays + cached numba kernels).
+
+    Build with :func:`spnkit.compile` or :func:`spnkit.load`. Data ``X`` has shape
+    ``(n, num_vars)``; missing values are -1 for categorical and NaN for real
+    variables; columns of variables the network does not use are ignored.
+    """
+
+    # ------------------------------------------------------------------ building
+    @classmethod
+    def _from_order(cls, order: list[Node], report: ValidityReport | None) -> CompiledSPN:
+        node_gid, gkinds, gins = _group_layout(order)
+        perm = np.lexsort((np.arange(len(order)), node_gid))  # by group, then topo
+        nodes = [order[i] for i in perm]
+        pos = {id(nd): i for i, nd in enumerate(nodes)}
+        N = len(nodes)
+        kind = np.empty(N, dtype=np.int8)
+        ptr = np.zeros(N + 1, dtype=np.int64)
+        leaf_var = np.full(N, -1, dtype=np.int32)
+        leaf_state = np.full(N, -1, dtype=np.int32)
+        ind_states = np.full(N, -1, dtype=np.int32)
+        names = [nd.name for nd in nodes]
+        children: list[int] = []
+        weights_list: list[np.ndarray] = []
+        leaf_groups: dict[type, list[int]] = {}
+        for i, nd in enumerate(nodes):
+            if type(nd) is Indicator:
+                kind[i] = KIND_INDICATOR
+                leaf_var[i] = nd.var
+                leaf_state[i] = nd.state
+                ind_states[i] = -1 if nd.num_states is None else nd.num_states
+            elif isinstance(nd, Leaf):
+                kind[i] = KIND_LEAF
+                leaf_var[i] = nd.var
+                leaf_groups.setdefault(type(nd), []).append(i)
+            elif isinstance(nd, Sum):
+                kind[i] = KIND_SUM
+                children.extend(pos[id(c)] for c in nd.children)
+                w = np.asarray(nd.weights, dtype=np.float64)
+                weights_list.append(w / w.sum())
+            else:
+                kind[i] = KIND_PRODUCT
+                children.extend(pos[id(c)] for c in nd.children)
+            ptr[i + 1] = len(children)
+        tables = []
+        col = 0
+        for lcls, idxs in leaf_groups.items():
+            leaves = [nodes[i] for i in idxs]
+            params = {k: np.ascontiguousarray(v) for k, v in lcls.pack(leaves).items()}
+            tables.append(_LeafTable(lcls, col, np.array(idxs, dtype=np.int64),
+                                     np.array([lf.var for lf in leaves], dtype=np.int64),
+                                     params, [lf.name for lf in leaves]))
+            col += len(idxs)
+        net = cls.__new__(cls)
+        net._init_arrays(
+            kind=kind, ptr=ptr, child_idx=np.array(children, dtype=np.int32),
+            leaf_var=leaf_var, leaf_state=leaf_state, ind_states=ind_states,
+            sum_weights=np.concatenate(weights_list) if weights_list else np.zeros(0),
+            node_grp=node_gid[perm].astype(np.int32), gkinds=np.array(gkinds, dtype=np.int8),
+            gins=gins, tables=tables, names=names, report=report,
+        )
+        return net
+
+    def _init_arrays(self, *, kind, ptr, child_idx, leaf_var, leaf_state, ind_states,
+                     sum_weights, node_grp, gkinds, gins, tables, names, report) -> None:
+        N = kind.shape[0]
+        self.kind = kind
+        self.child_ptr = ptr
+        self.child_idx = child_idx
+        self.leaf_var = leaf_var
+        self.leaf_state = leaf_state
+        self._ind_states = ind_states
+        self.node_grp = node_grp
+        self.group_kind = gkinds
+        G = gkinds.shape[0]
+        self.group_ptr = np.searchsorted(node_grp, np.arange(G + 1)).astype(np.int64)
+        gin_ptr = np.zeros(G + 1, dtype=np.int64)
+        gin_ptr[1:] = np.cumsum([len(x) for x in gins])
+        self._gin_ptr = gin_ptr
+        self._gin = np.array([h for x in gins for h in x], dtype=np.int32)
+        self._gins = gins
+        self._tables: list[_LeafTable] = tables
+        self.node_names: list[str | None] = names
+        self.root_index = N - 1
+        leaf_col = np.full(N, -1, dtype=np.int32)
+        for tb in tables:
+            leaf_col[tb.nodes] = tb.col0 + np.arange(tb.size, dtype=np.int32)
+        self.leaf_col = leaf_col
+        self._num_generic = int(sum(tb.size for tb in tables))
+        is_sum = kind == KIND_SUM
+        self.sum_nodes = np.flatnonzero(is_sum).astype(np.int64)
+        sum_pos = np.full(N, -1, dtype=np.int32)
+        sum_pos[self.sum_nodes] = np.arange(self.sum_nodes.size, dtype=np.int32)
+        self._sum_pos = sum_pos
+        deg = np.diff(ptr)
+        edge_owner = np.repeat(np.arange(N), deg)
+        edge_is_sum = is_sum[edge_owner]
+        self.sum_edge_pos = np.flatnonzero(edge_is_sum).astype(np.int64)
+        sedge = np.full(child_idx.shape[0], -1, dtype=np.int32)
+        sedge[self.sum_edge_pos] = np.arange(self.sum_edge_pos.size, dtype=np.int32)
+        self._sedge = sedge
+        sptr = np.zeros(self.sum_nodes.size + 1, dtype=np.int64)
+        sptr[1:] = np.cumsum(deg[self.sum_nodes])
+        self.sum_edge_ptr = sptr
+        self._egrp = node_grp[child_idx].astype(np.int32) if child_idx.size else child_idx
+        # variables
+        vkinds: dict[int, int] = {}
+        vstates: dict[int, int] = {}
+        for i in np.flatnonzero(kind == KIND_INDICATOR):
+            v = int(leaf_var[i])
+            vkinds[v] = VAR_CATEGORICAL
+            k = int(ind_states[i]) if ind_states[i] >= 0 else int(leaf_state[i]) + 1
+            vstates[v] = max(vstates.get(v, 0), k)
+        for tb in tables:
+            real = tb.cls.value_type == "real"
+            for j, v in enumerate(tb.vars):
+                v = int(v)
+                vkinds[v] = VAR_REAL if real else VAR_CATEGORICAL
+                if not real:
+                    leaf = tb.cls.unpack(tb.params, j, v, None)
+                    k = leaf.num_states
+                    if k is not None:
+                        vstates[v] = max(vstates.get(v, 0), int(k))
+        nv = max(vkinds) + 1 if vkinds else 0
+        self.num_vars = nv
+        self.var_kinds = np.zeros(nv, dtype=np.int8)
+        self.num_states = np.full(nv, -1, dtype=np.int64)
+        for v, k in vkinds.items():
+            self.var_kinds[v] = k
+        for v, k in vstates.items():
+            self.num_states[v] = k
+        self.report = report
+        #: free-form JSON-able metadata saved with the model (e.g. class names)
+        self.metadata: dict[str, Any] = {}
+        self._ws: dict[tuple, Any] = {}
+        self._set_sum_weights(sum_weights)
+        self.depth = self._compute_depth()
+
+    def _compute_depth(self) -> int:
+        N = self.kind.shape[0]
+        d = np.zeros(N, dtype=np.int64)
+        ptr, ch = self.child_ptr, self.child_idx
+        for n in range(N):  # children precede parents
+            if ptr[n + 1] > ptr[n]:
+                d[n] = 1 + d[ch[ptr[n]:ptr[n + 1]]].max()
+        return int(d[-1]) if N else 0
+
+    def _set_sum_weights(self, w: np.ndarray) -> None:
+        E = self.child_idx.shape[0]
+        self._weights = np.ascontiguousarray(w, dtype=np.float64)
+        self._weights.setflags(write=False)
+        logw = np.zeros(E, dtype=np.float64)
+        with np.errstate(divide="ignore"):
+            logw[self.sum_edge_pos] = np.log(self._weights)
+        wlin = np.ones(E, dtype=np.float32)
+        wlin[self.sum_edge_pos] = self._weights.astype(np.float32)
+        self.log_weights = logw
+        self._wlin = wlin
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def num_nodes(self) -> int:
+        return int(self.kind.shape[0])
+
+    @property
+    def num_edges(self) -> int:
+        return int(self.child_idx.shape[0])
+
+    @property
+    def num_sums(self) -> int:
+        return int(self.sum_nodes.size)
+
+    @property
+    def num_products(self) -> int:
+        return int((self.kind == KIND_PRODUCT).sum())
+
+    @property
+    def num_leaves(self) -> int:
+        return int(((self.kind == KIND_INDICATOR) | (self.kind == KIND_LEAF)).sum())
+
+    @property
+    def num_params(self) -> int:
+        """Number of sum weights plus leaf parameters (indicators have none)."""
+        leaf = 0
+        for tb in self._tables:
+            for v in tb.params.values():
+                leaf += int(np.prod(v.shape)) if v.dtype.kind == "f" else 0
+        return int(self._weights.size) + leaf
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Linear sum weights, one per sum edge (read-only; see ``set_weights``)."""
+        return self._weights
+
+    @property
+    def num_groups(self) -> int:
+        return int(self.group_kind.shape[0])
+
+    @property
+    def leaf_types(self) -> dict[str, dict[str, Any]]:
+        """Per non-indicator leaf type: node indices, variables and packed parameters."""
+        return {tb.cls.kind: {"nodes": tb.nodes, "vars": tb.vars, "params": tb.params,
+                              "cls": tb.cls} for tb in self._tables}
+
+    def __repr__(self) -> str:
+        return (f"CompiledSPN(num_vars={self.num_vars}, num_nodes={self.num_nodes}, "
+                f"num_edges={self.num_edges}, num_params={self.num_params}, depth={self.depth})")
+
+    # ------------------------------------------------------------------ parameters
+    def set_weights(self, w: np.ndarray) -> None:
+        """Replace all sum weights (one per sum edge); renormalised per sum node."""
+        w = np.asarray(w, dtype=np.float64)
+        if w.shape != self._weights.shape:
+            raise ValueError(
+                f"set_weights: expected {self._weights.size} weights (one per sum edge), "
+                f"got shape {w.shape}"
+            )
+        if not np.all(np.isfinite(w)) or np.any(w < 0):
+            bad = int(np.flatnonzero(~np.isfinite(w) | (w < 0))[0])
+            raise ValueError(
+                f"set_weights: weights must be finite and non-negative, weight {bad} is {w[bad]}"
+            )
+        totals = np.add.reduceat(w, self.sum_edge_ptr[:-1]) if w.size else np.zeros(0)
+        if np.any(totals <= 0):
+            i = int(np.flatnonzero(totals <= 0)[0])
+            raise ValueError(
+                f"set_weights: sum node {int(self.sum_nodes[i])} has weights summing to 0"
+            )
+        self._set_sum_weights(w / np.repeat(totals, np.diff(self.sum_edge_ptr)))
+
+    def set_leaf_params(self, kind: str, params: dict[str, np.ndarray]) -> None:
+        """Replace the packed parameters of all leaves of type ``kind`` (validated)."""
+        for tb in self._tables:
+            if tb.cls.kind == kind:
+                new = {k: np.ascontiguousarray(np.asarray(v)) for k, v in params.items()}
+                missing = set(tb.params) - set(new)
+                if missing:
+                    raise ValueError(f"set_leaf_params({kind!r}): missing arrays {sorted(missing)}")
+                for j in range(tb.size):
+                    tb.cls.unpack(new, j, int(tb.vars[j]), tb.names[j]).check_params()
+                tb.params = new
+                return
+        raise ValueError(
+            f"set_leaf_params: network has no leaves of type {kind!r} "
+            f"(has {[tb.cls.kind for tb in self._tables]})"
+        )
+
+    def copy(self) -> CompiledSPN:
+        """An independent copy (weights and leaf parameters can then change separately)."""
+        new = CompiledSPN.__new__(CompiledSPN)
+        new.__dict__.update(self.__dict__)
+        new._tables = [tb.copy() for tb in self._tables]
+        new.metadata = dict(self.metadata)
+        new._ws = {}
+        new._set_sum_weights(self._weights.copy())
+        return new
+
+    def to_ir(self) -> Node:
+        """Rebuild the structure IR with the current weights and leaf parameters."""
+        N = self.num_nodes
+        built: list[Node | None] = [None] * N
+        leaf_of: dict[int, tuple[_LeafTable, int]] = {}
+        for tb in self._tables:
+            for j, n in enumerate(tb.nodes):
+                leaf_of[int(n)] = (tb, j)
+        ptr, ch = self.child_ptr, self.child_idx
+        for n in range(N):
+            k = self.kind[n]
+            name = self.node_names[n]
+            if k == KIND_INDICATOR:
+                st = int(self._ind_states[n])
+                built[n] = Indicator(int(self.leaf_var[n]), int(self.leaf_state[n]),
+                                     None if st < 0 else st, name=name)
+            elif k == KIND_LEAF:
+                tb, j = leaf_of[n]
+                built[n] = tb.cls.unpack(tb.params, j, int(self.leaf_var[n]), name)
+            else:
+                kids = [built[c] for c in ch[ptr[n]:ptr[n + 1]]]
+                if k == KIND_SUM:
+                    i = self._sum_pos[n]
+                    w = self._weights[self.sum_edge_ptr[i]:self.sum_edge_ptr[i + 1]]
+                    built[n] = Sum(kids, w, name=name)
+                else:
+                    built[n] = Product(kids, name=name)
+        return built[N - 1]
+
+    def index_of(self, name: str) -> int:
+        """Compiled index of the node named ``name``."""
+        try:
+            return self.node_names.index(name)
+        except ValueError:
+            raise KeyError(f"no node named {name!r}") from None
+
+    # ------------------------------------------------------------------ data checks
+    def check_data(self, X: Any, what: str = "X") -> np.ndarray:
+        """Validate data and return it as a C-contiguous float64 array (a copy).
+
+        Raises ``ValueError`` naming the column/row for a wrong shape, NaN in a
+        categorical column, non-integer or out-of-range states.
+        """
+        try:
+            A = np.asarray(X)
+        except Exception as exc:  # pragma: no cover - exotic inputs
+            raise ValueError(f"{what}: expected a numeric array, got {type(X).__name__}") from exc
+        if A.dtype.kind not in "biuf":
+            raise ValueError(f"{what}: expected a numeric array, got dtype {A.dtype}")
+        if A.ndim != 2:
+            raise ValueError(
+                f"{what}: expected a 2-D array of shape (n, {self.num_vars}), got shape {A.shape}"
+            )
+        if A.shape[1] != self.num_vars:
+            raise ValueError(
+                f"{what}: expected {self.num_vars} columns (one per variable), got {A.shape[1]}"
+            )
+        Xf = np.array(A, dtype=np.float64, order="C", copy=True)
+        cat = np.flatnonzero(self.var_kinds == VAR_CATEGORICAL)
+        if cat.size and Xf.shape[0]:
+            C = Xf[:, cat]
+            bad = np.isnan(C)
+            if bad.any():
+                r, c = np.argwhere(bad)[0]
+                raise ValueError(
+                    f"{what}: NaN in categorical column {cat[c]} (row {r}); categorical "
+                    "variables mark missing values with -1"
+                )
+            bad = C != np.floor(C)
+            if bad.any():
+                r, c = np.argwhere(bad)[0]
+                raise ValueError(
+                    f"{what}: column {cat[c]} (row {r}) holds {C[r, c]!r}; categorical "
+                    "variables expect integer states (missing = -1)"
+                )
+            K = self.num_states[cat][None, :]
+            bad = (C < -1) | (C >= K)
+            if bad.any():
+                r, c = np.argwhere(bad)[0]
+                raise ValueError(
+                    f"{what}: column {cat[c]} (row {r}) holds state {int(C[r, c])}, expected "
+                    f"a state in [0, {int(K[0, c])}) or -1 for missing"
+                )
+        return Xf
+
+    # ------------------------------------------------------------------ internals
+    def _leaf_lp(self, Xf: np.ndarray, maxmode: bool) -> np.ndarray:
+        """(n, num_generic_leaves) log values of the non-indicator leaves."""
+        n = Xf.shape[0]
+        LP = np.zeros((n, max(self._num_generic, 1)), dtype=np.float64)
+        for tb in self._tables:
+            vals = Xf[:, tb.vars]
+            lp = np.asarray(tb.cls.log_prob(vals, tb.params), dtype=np.float64)
+            if lp.shape != vals.shape:
+                raise ValueError(
+                    f"leaf type {tb.cls.kind!r}: log_prob returned shape {lp.shape}, "
+                    f"expected {vals.shape}"
+                )
+            if maxmode:
+                miss = np.isnan(vals)
+                if tb.cls.value_type == "categorical":
+                    miss |= vals < 0
+                if miss.any():
+                    mlp = np.asarray(tb.cls.max_log_prob(tb.params), dtype=np.float64)
+                    lp = np.where(miss, mlp[None, :], lp)
+            LP[:, tb.col0:tb.col0 + tb.size] = lp
+        return LP
+
+    def _threads_and_chunk(self, n: int, cap: int) -> tuple[int, int]:
+        T = max(1, _numba_config.num_threads())
+        B = max(1, min(cap, -(-n // T)))
+        return T, B
+
+    def _workspace(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
+        key = (name, shape, np.dtype(dtype).str)
+        ws = self._ws.get(key)
+        if ws is None:
+            # keep one workspace per name (drop buffers of other shapes)
+            for k in [k for k in self._ws if k[0] == name]:
+                del self._ws[k]
+            ws = np.zeros(shape, dtype=dtype)
+            self._ws[key] = ws
+        return ws
+
+    def _scaled_ws(self, T: int, B: int):
+        N, G, nv = self.num_nodes, self.num_groups, max(self.num_vars, 1)
+        return (self._workspace("M", (T, N, B), np.float32),
+                self._workspace("SC", (T, G, B), np.float64),
+                self._workspace("FAC", (T, G, B), np.float32),
+                self._workspace("XT", (T, nv, B), np.float64),
+                self._workspace("VEC", (T, 3, B), np.float32),
+                self._workspace("V64", (T, 1, B), np.float64),
+                self._workspace("I", (T, 2, B), np.int32))
+
+    def _log_ws(self, T: int, B: int, name: str = "V") -> np.ndarray:
+        return self._workspace(name, (T, self.num_nodes, B), np.float64)
+
+    @staticmethod
+    def _check_method(method: str) -> None:
+        if method not in _METHODS:
+            raise ValueError(f"method: expected one of {_METHODS}, got {method!r}")
+
+    def _root_values(self, Xf: np.ndarray, maxmode: bool, method: str) -> np.ndarray:
+        n = Xf.shape[0]
+        out = np.empty(n, dtype=np.float64)
+        for s in range(0, n, ROWS_PER_CALL):
+            Xc = Xf[s:s + ROWS_PER_CALL]
+            LP = self._leaf_lp(Xc, maxmode)
+            o = out[s:s + Xc.shape[0]]
+            if method == "scaled":
+                T, B = self._threads_and_chunk(Xc.shape[0], SCALED_CHUNK)
+                flag = np.zeros(Xc.shape[0], dtype=np.int32)
+                scaled_ll_kernel(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
+                                 self._gin, self.child_ptr, self.child_idx, self._wlin,
+                                 self._egrp, self.leaf_var, self.leaf_state, self.leaf_col,
+                                 self._sum_pos, self.node_grp, maxmode, *self._scaled_ws(T, B),
+                                 o, flag)
+                redo = np.flatnonzero(flag)
+                if redo.size:
+                    o[redo] = self._log_root(Xc[redo], LP[redo], maxmode)
+            else:
+                o[:] = self._log_root(Xc, LP, maxmode)
+        return out
+
+    def _log_root(self, Xc: np.ndarray, LP: np.ndarray, maxmode: bool) -> np.ndarray:
+        Xc = np.ascontiguousarray(Xc)
+        LP = np.ascontiguousarray(LP)
+        out = np.empty(Xc.shape[0], dtype=np.float64)
+        T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
+        log_likelihood_kernel(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+                              self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
+                              self._sum_pos, maxmode, self._log_ws(T, B), out)
+        return out
+
+    def _mpe_pass(self, Xf: np.ndarray, maxmode: bool, weighted: bool, do_counts: bool,
+                  method: str):
+        """Upward + downward selection. Returns (X_out, leaf_of, val, counts)."""
+        n = Xf.shape[0]
+        out = Xf.copy()
+        leaf_of = np.full((n, max(self.num_vars, 1)), -1, dtype=np.int32)
+        val = np.empty(n, dtype=np.float64)
+        counts = np.zeros(self._weights.size, dtype=np.float64)
+        for s in range(0, n, ROWS_PER_CALL):
+            sl = slice(s, min(n, s + ROWS_PER_CALL))
+            Xc = Xf[sl]
+            LP = self._leaf_lp(Xc, maxmode)
+            o, lo, v, c = self._mpe_call(Xc, LP, maxmode, weighted, do_counts,
+                                         0 if method == "scaled" else 1)
+            out[sl], leaf_of[sl], val[sl] = o, lo, v
+            counts += c
+        return out, leaf_of, val, counts
+
+    def _mpe_call(self, Xc, LP, maxmode, weighted, do_counts, method_code):
+        nr = Xc.shape[0]
+        T, B = self._threads_and_chunk(nr, SCALED_CHUNK if method_code == 0 else LOG_CHUNK)
+        out = Xc.copy()
+        leaf_of = np.full((nr, max(self.num_vars, 1)), -1, dtype=np.int32)
+        val = np.empty(nr, dtype=np.float64)
+        flag = np.zeros(nr, dtype=np.int32)
+        counts = np.zeros((T, max(self._weights.size, 1)), dtype=np.float64)
+        if method_code == 0:
+            ws = self._scaled_ws(T, B)
+            V = np.zeros((1, 1, 1))
+        else:
+            ws = tuple(np.zeros((T,) + (1,) * k, dtype=d) for k, d in
+                       [(2, np.float32), (2, np.float64), (2, np.float32), (2, np.float64),
+                        (2, np.float32), (2, np.float64), (2, np.int32)])
+            V = self._log_ws(T, B)
+        arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
+        stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
+        mpe_kernel(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
+                   self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
+                   self.leaf_state, self.leaf_col, self._sum_pos, self._sedge, self.group_kind,
+                   self.group_ptr, self._gin_ptr, self._gin, self._egrp, self.node_grp, V, *ws,
+                   arg, stack, out, leaf_of, val, flag, counts)
+        counts = counts.sum(axis=0)[: self._weights.size]
+        redo = np.flatnonzero(flag)
+        if redo.size:
+            o2, lo2, v2, c2 = self._mpe_call(np.ascontiguousarray(Xc[redo]),
+                                             np.ascontiguousarray(LP[redo]), maxmode, weighted,
+                                             do_counts, 1)
+            out[redo], leaf_of[redo], val[redo] = o2, lo2, v2
+            counts += c2
+        return out, leaf_of, val, counts
+
+    def _fill_generic(self, Xf: np.ndarray, out: np.ndarray, leaf_of: np.ndarray,
+                      how: str, rng: np.random.Generator | None = None) -> None:
+        """Fill missing entries reached at non-indicator leaves (mode or a draw)."""
+        if not self._tables:
+            return
+        col_table = np.empty(self._num_generic, dtype=np.int64)
+        col_local = np.empty(self._num_generic, dtype=np.int64)
+        for ti, tb in enumerate(self._tables):
+            col_table[tb.col0:tb.col0 + tb.size] = ti
+            col_local[tb.col0:tb.col0 + tb.size] = np.arange(tb.size)
+        lo = leaf_of[:, : self.num_vars]
+        miss = np.isnan(Xf) | ((self.var_kinds == VAR_CATEGORICAL)[None, :] & (Xf < 0))
+        rows, vars_ = np.nonzero(miss & (lo >= 0))
+        if rows.size == 0:
+            return
+        cols = lo[rows, vars_]
+        for ti, tb in enumerate(self._tables):
+            sel = col_table[cols] == ti
+            if not sel.any():
+                continue
+            loc = col_local[cols[sel]]
+            if how == "mode":
+                vals = np.asarray(tb.cls.mode(tb.params), dtype=np.float64)[loc]
+            else:
+                vals = np.asarray(tb.cls.sample(tb.params, loc, rng), dtype=np.float64)
+            out[rows[sel], vars_[sel]] = vals
+
+    def _output_dtype(self, like: Any) -> Any:
+        if np.any(self.var_kinds == VAR_REAL):
+            return np.float64
+        dt = np.asarray(like).dtype if like is not None else np.dtype(np.int64)
+        return dt if dt.kind in "iu" else np.float64
+
+    # ------------------------------------------------------------------ queries
+    def log_likelihood(self, X: Any, method: str = "scaled") -> np.ndarray:
+        """log P(x) per row (float64, shape (n,)); missing values are marginalised."""
+        self._check_method(method)
+        Xf = self.check_data(X)
+        return self._root_values(Xf, False, method)
+
+    def log_max_product(self, X: Any, method: str = "scaled") -> np.ndarray:
+        """log value of the max-product network (sums -> weighted maxima) per row."""
+        self._check_method(method)
+        return self._root_values(self.check_data(X), True, method)
+
+    def mpe(self, X: Any, upward: str = "max", method: str = "scaled"):
+        """Most probable completion of the missing entries of each row.
+
+        ``upward="max"``: max-product upward pass (the classic MPE approximation;
+        exact on selective networks). ``upward="sum"``: sums upward, max downward.
+        Downward, each reached sum picks the child with the largest w_c * S_c.
+        Returns ``(X_completed, log_value)``: observed entries unchanged;
+        ``log_value`` is the max-product network's log value at ``X_completed``.
+        Rows whose evidence has probability 0 keep their missing entries and get -inf.
+        """
+        if upward not in ("max", "sum"):
+            raise ValueError(f"upward: expected 'max' or 'sum', got {upward!r}")
+        self._check_method(method)
+        Xf = self.check_data(X)
+        out, leaf_of, val, _ = self._mpe_pass(Xf, upward == "max", True, False, method)
+        self._fill_generic(Xf, out, leaf_of, "mode")
+        if upward == "sum":
+            ok = np.isfinite(val)
+            val = np.full(Xf.shape[0], -np.inf)
+            if ok.any():
+                val[ok] = self._root_values(out[ok], True, method)
+        return out.astype(self._output_dtype(X)), val
+
+    def sample(self, n: int, evidence: Any = None, seed: int | None = None) -> np.ndarray:
+        """``n`` samples (rows), unconditional or from P(missing | evidence).
+
+        ``evidence``: None, one row (num_vars,) used for all samples, or (n, num_vars).
+        Raises ``ValueError`` when a row of evidence has probability zero.
+        """
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ValueError(f"n: expected a non-negative int, got {n!r}")
+        n = int(n)
+        if evidence is None:
+            E = np.full((n, self.num_vars), np.nan)
+            E[:, self.var_kinds == VAR_CATEGORICAL] = -1
+            E[:, self.var_kinds == VAR_UNUSED] = 0
+        else:
+            E = np.asarray(evidence)
+            if E.ndim == 1:
+                E = np.broadcast_to(E, (n, E.shape[0]))
+            if E.ndim == 2 and E.shape[0] != n:
+                raise ValueError(f"evidence: expected {n} rows (or one row), got {E.shape[0]}")
+        Xf = self.check_data(E, "evidence")
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy % (2**63))
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed: expected an int or None, got {seed!r}")
+        seed = int(seed) % (2**63)
+        out = Xf.copy()
+        leaf_of = np.full((n, max(self.num_vars, 1)), -1, dtype=np.int32)
+        ll = np.empty(n, dtype=np.float64)
+        for s in range(0, n, ROWS_PER_CALL):
+            sl = slice(s, min(n, s + ROWS_PER_CALL))
+            Xc = np.ascontiguousarray(Xf[sl])
+            LP = self._leaf_lp(Xc, False)
+            T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
+            o, lo, lc = Xc.copy(), leaf_of[sl].copy(), np.empty(Xc.shape[0])
+            stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
+            # rows are numbered globally so chunking does not change the draws
+            sample_kernel(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+                          self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
+                          self._sum_pos, (seed + s * 0x9E3779B1) % (2**63),
+                          self._log_ws(T, B), stack, o, lo, lc)
+            out[sl], leaf_of[sl], ll[sl] = o, lo, lc
+        bad = np.flatnonzero(~np.isfinite(ll))
+        if bad.size:
+            raise ValueError(
+                f"evidence: row {bad[0]} has probability 0 under the network; cannot sample"
+            )
+        self._fill_generic(Xf, out, leaf_of, "sample", np.random.default_rng(seed))
+        return out.astype(self._output_dtype(evidence if evidence is not None else None))
+
+    def posterior(self, X: Any, var: int) -> np.ndarray:
+        """(n, K) P(X_var = k | the other observed entries of each row)."""
+        if isinstance(var, bool) or not isinstance(var, (int, np.integer)):
+            raise ValueError(f"var: expected an int, got {var!r}")
+        if not (0 <= var < self.num_vars) or self.var_kinds[var] != VAR_CATEGORICAL:
+            raise ValueError(f"var: expected a categorical variable of the network, got {var}")
+        A = np.array(np.asarray(X), dtype=np.float64, copy=True)
+        if A.ndim == 2 and A.shape[1] == self.num_vars:
+            A[:, var] = -1
+        Xf = self.check_data(A)
+        n, K = Xf.shape[0], int(self.num_states[var])
+        rep = np.repeat(Xf, K, axis=0)
+        rep[:, var] = np.tile(np.arange(K), n)
+        ll = self._root_values(rep, False, "scaled").reshape(n, K)
+        mx = ll.max(axis=1, keepdims=True)
+        with np.errstate(invalid="ignore"):
+            p = np.exp(ll - mx)
+            p /= p.sum(axis=1, keepdims=True)
+        return p
+
+    # ------------------------------------------------------------------ derivatives / EM
+    def _backward(self, Xf: np.ndarray, want_full: bool, want_leaf: bool):
+        n = Xf.shape[0]
+        N = self.num_nodes
+        counts = np.zeros(self._weights.size, dtype=np.float64)
+        ll = np.empty(n, dtype=np.float64)
+        full = np.empty((n, N) if want_full else (0, 0), dtype=np.float64)
+        resp = np.zeros((n, self._num_generic if want_leaf else 0), dtype=np.float64)
+        for s in range(0, n, ROWS_PER_CALL):
+            sl = slice(s, min(n, s + ROWS_PER_CALL))
+            Xc = np.ascontiguousarray(Xf[sl])
+            LP = self._leaf_lp(Xc, False)
+            nr = Xc.shape[0]
+            T, B = self._threads_and_chunk(nr, LOG_CHUNK)
+            cnt = np.zeros((T, max(self._weights.size, 1)), dtype=np.float64)
+            fo = np.empty((nr, N) if want_full else (1, 1), dtype=np.float64)
+            ro = np.zeros((nr, resp.shape[1]), dtype=np.float64)
+            lc = np.empty(nr, dtype=np.float64)
+            backward_kernel(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+                            self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
+                            self._sum_pos, self._sedge, self._weights.size, want_full,
+                            self._log_ws(T, B), self._log_ws(T, B, "D"), fo, cnt, ro, lc)
+            counts += cnt.sum(axis=0)[: self._weights.size]
+            ll[sl] = lc
+            if want_full:
+                full[sl] = fo
+            resp[sl] = ro
+        return ll, counts, full, resp
+
+    def log_derivatives(self, X: Any) -> np.ndarray:
+        """(n, num_nodes): log(d log S / d S_node) per row, in compiled node order.
+
+        ``exp(out[i, j]) * S_j(x_i)`` summed appropriately gives posterior usage; a
+        row with S(x) = 0 gives NaN.
+        """
+        Xf = self.check_data(X)
+        _, _, full, _ = self._backward(Xf, True, False)
+        return full
+
+    def expected_counts(self, X: Any) -> tuple[np.ndarray, float]:
+        """Soft EM statistics: ``(counts, loglik_sum)``.
+
+        ``counts[k]`` = sum over rows of P(sum edge k is used | x) =
+        w_k S_child dS/dS_parent / S (aligned with ``net.weights``); rows with
+        probability 0 contribute nothing to the counts (and -inf to loglik_sum).
+        """
+        Xf = self.check_data(X)
+        ll, counts, _, _ = self._backward(Xf, False, False)
+        return counts, float(ll.sum())
+
+    def mpe_counts(self, X: Any, upward: str = "sum", weighted: bool = True,
+                   method: str = "scaled") -> tuple[np.ndarray, float]:
+        """Hard EM statistics: ``(counts, log_sum)``.
+
+        For each row, the downward max pass (upward ``"sum"`` or ``"max"``) picks at
+        every reached sum node the child with the largest w_c S_c (or S_c when
+        ``weighted=False``); ``counts[k]`` is the number of rows whose selection used
+        sum edge k (counted per node reached, aligned with ``net.weights``).
+        ``log_sum`` is the summed upward root log value: the log-likelihood for
+        ``upward="sum"``, the max-product value for ``"max"``.
+        """
+        if upward not in ("max", "sum"):
+            raise ValueError(f"upward: expected 'max' or 'sum', got {upward!r}")
+        self._check_method(method)
+        Xf = self.check_data(X)
+        _, _, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True, method)
+        return counts, float(val.sum())
+
+    def leaf_stats(self, X: Any, soft: bool = True, upward: str = "sum",
+                   weighted: bool = True) -> tuple[dict[str, dict[str, np.ndarray]], float]:
+        """Sufficient statistics of the non-indicator leaves for EM: ``(stats, loglik_sum)``.
+
+        Responsibilities are P(leaf used | x) from the derivative pass (``soft``) or
+        0/1 from the hard downward selection. ``stats[kind]`` is the leaf type's
+        ``suff_stats(values, resp, params)`` (rows = leaves in the order of
+        ``net.leaf_types[kind]["nodes"]``).
+        """
+        Xf = self.check_data(X)
+        if soft:
+            ll, _, _, resp = self._backward(Xf, False, True)
+            total = float(ll.sum())
+        else:
+            _, leaf_of, val, _ = self._mpe_pass(Xf, upward == "max", bool(weighted), False,
+                                                "scaled")
+            resp = np.zeros((Xf.shape[0], self._num_generic))
+            r, v = np.nonzero(leaf_of[:, : self.num_vars] >= 0)
+            resp[r, leaf_of[r, v]] = 1.0
+            total = float(val.sum())
+        out = {}
+        for tb in self._tables:
+            vals = Xf[:, tb.vars]
+            out[tb.cls.kind] = tb.cls.suff_stats(vals, resp[:, tb.col0:tb.col0 + tb.size],
+                                                 tb.params)
+        return out, total
+
+    def fit(self, X: Any, **kw: Any) -> Any:
+        """Learn the parameters from data (see :func:`spnkit.learn.fit`)."""
+        from .learn import fit
+
+        return fit(self, X, **kw)
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: Any, metadata: dict[str, Any] | None = None) -> None:
+        """Write the network to ``path`` (see :mod:`spnkit.io` for the format)."""
+        from .io import save
+
+        save(self, path, metadata=metadata)

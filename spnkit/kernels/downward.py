@@ -1,0 +1,92 @@
+"""MPE / hard-EM kernels: upward pass recording each sum's chosen child, then a
+per-row downward traversal (one child of each reached sum, all children of each
+reached product). Works with either upward path (``method`` 0 = scaled float32,
+1 = float64 log space)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from .._numba_config import njit_parallel, njit_serial
+from .logspace import log_up_chunk
+from .scaled import scaled_up_chunk
+
+
+@njit_serial
+def select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X,
+                out, leaf_of, stack, counts_row, sedge, do_counts):
+    """Walk the selected induced tree of row ``row`` (column ``b`` of the chunk)."""
+    stack[0] = root
+    top = 1
+    while top > 0:
+        top -= 1
+        m = stack[top]
+        k = kind[m]
+        if k == 2:
+            e = ptr[m] + arg[sum_pos[m], b]
+            if do_counts:
+                counts_row[sedge[e]] += 1.0
+            stack[top] = ch[e]
+            top += 1
+        elif k == 3:
+            for e in range(ptr[m], ptr[m + 1]):
+                stack[top] = ch[e]
+                top += 1
+        elif k == 0:
+            var = leaf_var[m]
+            if X[row, var] < 0.0:
+                out[row, var] = leaf_state[m]
+        else:
+            leaf_of[row, leaf_var[m]] = leaf_col[m]
+
+
+@njit_parallel
+def mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,
+               leaf_var, leaf_state, leaf_col, sum_pos, sedge, gkind, gstart, gin_ptr, gin,
+               egrp, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_VEC, WS_V64, WS_I, WS_ARG,
+               WS_stack, out, leaf_of, val, out_flag, counts):
+    """Upward (max or sum) pass with argmax recording, then downward selection per row.
+
+    ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
+    ``out_flag`` is set is skipped (no completion, no counts): redo it with method 1.
+    """
+    n = X.shape[0]
+    T = WS_ARG.shape[0]
+    nchunks = (n + B - 1) // B
+    root = ptr.shape[0] - 2
+    groot = node_grp[root]
+    for t in prange(T):
+        arg = WS_ARG[t]
+        stack = WS_stack[t]
+        for ci in range(t, nchunks, T):
+            r0 = ci * B
+            nb = min(B, n - r0)
+            if method == 0:
+                M = WS_M[t]
+                SC = WS_SC[t]
+                vec = WS_VEC[t]
+                flag = WS_I[t, 1]
+                scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, egrp,
+                                leaf_var, leaf_state, leaf_col, sum_pos, maxmode, True, weighted,
+                                M, SC, WS_FAC[t], WS_XT[t], vec[0], vec[1], WS_I[t, 0], vec[2],
+                                WS_V64[t, 0], flag, arg)
+                for b in range(nb):
+                    m = M[root, b]
+                    val[r0 + b] = (math.log(m) + SC[groot, b]) if m > 0.0 else -np.inf
+                    out_flag[r0 + b] = flag[b]
+            else:
+                V = WS_V[t]
+                log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
+                             sum_pos, maxmode, True, weighted, V, arg)
+                for b in range(nb):
+                    val[r0 + b] = V[root, b]
+                    out_flag[r0 + b] = 0
+            for b in range(nb):
+                row = r0 + b
+                if out_flag[row] != 0 or val[row] == -np.inf:
+                    continue
+                select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos,
+                            arg, X, out, leaf_of, stack, counts[t], sedge, do_counts)
