@@ -176,6 +176,7 @@ def get_plugin_manager(
             try:
                 module = ep.load()
             except Exception as exc:  # noqa: BLE001 - report any import failure by name
+                pm.modules[ep.name] = ep.value
                 pm.fail(ep.name, f"could not import {ep.value}: {_describe_error(exc)}")
                 continue
             _register(pm, ep.name, module)
@@ -320,7 +321,7 @@ class Registry:
         self.cli_commands: dict[str, CliCommand] = {}
         self.plugins: dict[str, PluginInfo] = {}
         for name, error in pm.load_failures.items():
-            self.plugins[name] = PluginInfo(name, "?", "failed", error)
+            self.plugins[name] = PluginInfo(name, pm.modules.get(name, "?"), "failed", error)
         self._run_registration()
 
     # -- registration -------------------------------------------------------------
