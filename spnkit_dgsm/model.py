@@ -1,0 +1,410 @@
+"""The DGSM estimator: one SPN over a place's class and its polar occupancy grid.
+
+``DGSM`` follows scikit-learn conventions (``fit``, ``predict``, ``predict_proba``,
+``score_samples``, ``get_params``/``set_params``) and adds the generative queries of
+the paper: ``complete`` (MPE of missing cells) and ``generate`` (MPE grid of a
+class). The network is built from the DSL config shipped in
+``spnkit_dgsm/configs/dgsm.toml`` (or any config a user passes) and trained with hard
+EM exactly once; every query reuses that one model.
+
+Grids are (N, 21, 56) integer arrays, rings first, as produced by
+:mod:`spnkit_dgsm.data`: 0 unknown, 1 empty, 2 occupied, and -1 for a *missing*
+(masked) cell that is marginalised. Unknown is an observed value, not missing.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .structure import build_dgsm_network
+
+N_RINGS = 21
+N_ANGLES = 56
+N_CELLS = N_RINGS * N_ANGLES
+N_STATES = 3
+
+__all__ = ["DGSM", "check_polar"]
+
+
+def check_polar(polar: Any, *, allow_missing: bool, name: str = "polar") -> np.ndarray:
+    """Validate grids and return them as an (N, 21, 56) int64 array.
+
+    Accepts a single grid (21, 56) too (returned with a leading axis of 1).
+    """
+    arr = np.asarray(polar)
+    if arr.ndim == 2:
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[1:] != (N_RINGS, N_ANGLES):
+        raise ValueError(
+            f"{name}: expected an array of shape (N, {N_RINGS}, {N_ANGLES}) "
+            f"(rings first), got shape {np.shape(polar)}"
+        )
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name}: expected at least one grid, got none")
+    if not np.issubdtype(arr.dtype, np.integer):
+        if np.issubdtype(arr.dtype, np.floating) and np.all(np.isfinite(arr)) and np.all(
+            arr == np.round(arr)
+        ):
+            arr = arr.astype(np.int64)
+        else:
+            raise ValueError(
+                f"{name}: expected integer cell states (0 unknown, 1 empty, 2 occupied"
+                f"{', -1 missing' if allow_missing else ''}), got dtype {arr.dtype}"
+            )
+    lo = -1 if allow_missing else 0
+    bad = (arr < lo) | (arr > N_STATES - 1)
+    if bad.any():
+        i, r, a = (int(v) for v in np.argwhere(bad)[0])
+        allowed = "-1 (missing), 0, 1, 2" if allow_missing else "0, 1, 2"
+        raise ValueError(
+            f"{name}[{i}, {r}, {a}]: expected a cell state in {{{allowed}}}, got {arr[i, r, a]}"
+        )
+    return arr.astype(np.int64, copy=False)
+
+
+class DGSM:
+    """Deep Generative Spatial Model (Pronobis & Rao), scikit-learn style.
+
+    Parameters
+    ----------
+    config:
+        Path to a DSL config (TOML/YAML) or a config dict; ``None`` uses the packaged
+        ``dgsm.toml`` (8 views; per view dense: 1 decomposition, 2 subsets, 4
+        mixtures, 14 top sums; per class over views: 4 decompositions, 4 subsets, 5
+        mixtures).
+    views, view_mixtures, view_top_sums, class_decompositions, class_subsets,
+    class_mixtures:
+        Structure overrides (``None`` keeps the config's value).
+    seed:
+        Seeds structure generation and weight initialisation.
+    max_iter, tol:
+        Hard-EM stopping: at most ``max_iter`` iterations (paper: 300), stop when the
+        mean training log-likelihood changes by less than ``tol`` (authors: 0.05).
+    smoothing, smoothing_decay, initial_count, accumulate_counts, upward, init:
+        Hard-EM options passed to :meth:`spnkit.CompiledSPN.fit` (``upward="sum"``:
+        sums upward, max downward, which the paper found best).
+    class_prior:
+        ``"train"``: the root weights are the class shares of the training set;
+        ``"uniform"``: equal priors.
+    completion:
+        ``"max"``: max-product MPE over missing cells and the class jointly;
+        ``"sum"``: sum upward, max downward (approximates summing out the class).
+    verbose:
+        Progress bar and per-iteration log during training.
+    """
+
+    def __init__(
+        self,
+        config: str | Path | dict | None = None,
+        *,
+        views: int | None = None,
+        view_mixtures: int | None = None,
+        view_top_sums: int | None = None,
+        class_decompositions: int | None = None,
+        class_subsets: int | None = None,
+        class_mixtures: int | None = None,
+        seed: int = 0,
+        max_iter: int = 300,
+        tol: float = 0.05,
+        smoothing: float = 1.0,
+        smoothing_decay: float = 0.0,
+        initial_count: float = 20.0,
+        accumulate_counts: bool = True,
+        upward: str = "sum",
+        init: str = "random",
+        class_prior: str = "train",
+        completion: str = "max",
+        verbose: bool = False,
+    ) -> None:
+        self.config = config
+        self.views = views
+        self.view_mixtures = view_mixtures
+        self.view_top_sums = view_top_sums
+        self.class_decompositions = class_decompositions
+        self.class_subsets = class_subsets
+        self.class_mixtures = class_mixtures
+        self.seed = seed
+        self.max_iter = max_iter
+        self.tol = tol
+        self.smoothing = smoothing
+        self.smoothing_decay = smoothing_decay
+        self.initial_count = initial_count
+        self.accumulate_counts = accumulate_counts
+        self.upward = upward
+        self.init = init
+        self.class_prior = class_prior
+        self.completion = completion
+        self.verbose = verbose
+
+    # ------------------------------------------------------------------ params
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        sig = inspect.signature(cls.__init__)
+        return [p for p in sig.parameters if p != "self"]
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """Constructor parameters (scikit-learn convention)."""
+        return {k: getattr(self, k) for k in self._param_names()}
+
+    def set_params(self, **params: Any) -> DGSM:
+        """Set constructor parameters; unknown names raise ValueError."""
+        valid = set(self._param_names())
+        for k, v in params.items():
+            if k not in valid:
+                raise ValueError(f"DGSM.set_params: unknown parameter {k!r}; valid: {sorted(valid)}")
+            setattr(self, k, v)
+        return self
+
+    def __repr__(self) -> str:
+        defaults = {
+            k: p.default for k, p in inspect.signature(type(self).__init__).parameters.items()
+        }
+        shown = [f"{k}={v!r}" for k, v in self.get_params().items() if defaults.get(k) != v]
+        return f"DGSM({', '.join(shown)})"
+
+    # ----------------------------------------------------------------- helpers
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "network_"):
+            raise RuntimeError("this DGSM is not fitted yet: call fit(polar, labels) first")
+
+    def _structure_overrides(self) -> dict[str, Any]:
+        keys = (
+            "views",
+            "view_mixtures",
+            "view_top_sums",
+            "class_decompositions",
+            "class_subsets",
+            "class_mixtures",
+        )
+        return {k: getattr(self, k) for k in keys if getattr(self, k) is not None}
+
+    def _rows(self, polar: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
+        """Flatten grids to network rows: cells ring-major then the class variable."""
+        n = polar.shape[0]
+        X = np.empty((n, N_CELLS + 1), dtype=np.float64)
+        X[:, :N_CELLS] = polar.reshape(n, N_CELLS)
+        X[:, N_CELLS] = -1 if y is None else y
+        return X
+
+    def _class_index(self, label: Any) -> int:
+        try:
+            return self.classes_.index(str(label))
+        except ValueError:
+            raise ValueError(
+                f"unknown class {label!r}: this model knows {list(self.classes_)}"
+            ) from None
+
+    # --------------------------------------------------------------- training
+    def fit(self, polar: Any, labels: Sequence[str]) -> DGSM:
+        """Build the network and train it once with hard EM on labelled grids."""
+        from .data import KNOWN_CLASSES
+
+        grids = check_polar(polar, allow_missing=True)
+        labels = np.asarray(labels).astype(str)
+        if labels.shape != (grids.shape[0],):
+            raise ValueError(
+                f"labels: expected {grids.shape[0]} labels (one per grid), got shape {labels.shape}"
+            )
+        present = set(labels.tolist())
+        if len(present) < 2:
+            raise ValueError(f"labels: expected at least 2 classes, got {sorted(present)}")
+        if present <= set(KNOWN_CLASSES):
+            classes = [c for c in KNOWN_CLASSES if c in present]
+        else:
+            classes = sorted(present)
+        self.classes_ = classes
+        y = np.array([classes.index(s) for s in labels], dtype=np.float64)
+
+        built = build_dgsm_network(
+            n_classes=len(classes),
+            class_names=classes,
+            config=self.config,
+            seed=self.seed,
+            overrides=self._structure_overrides(),
+        )
+        self.class_var_ = built.class_var
+        net = built.network
+        X = self._rows(grids, y)
+        self.history_ = net.fit(
+            X,
+            method="hard_em",
+            max_iter=self.max_iter,
+            tol=self.tol,
+            smoothing=self.smoothing,
+            smoothing_decay=self.smoothing_decay,
+            initial_count=self.initial_count,
+            accumulate=self.accumulate_counts,
+            upward=self.upward,
+            init=self.init,
+            seed=self.seed,
+            verbose=self.verbose,
+        )
+        counts = np.bincount(y.astype(np.int64), minlength=len(classes)).astype(np.float64)
+        if self.class_prior == "train":
+            prior = counts / counts.sum()
+        elif self.class_prior == "uniform":
+            prior = np.full(len(classes), 1.0 / len(classes))
+        else:
+            raise ValueError(
+                f"class_prior: expected 'train' or 'uniform', got {self.class_prior!r}"
+            )
+        self.class_prior_ = prior
+        built.set_class_prior(net, prior)
+        self.network_ = net
+        self.n_train_ = int(grids.shape[0])
+        train_ll = self.score_samples(grids)
+        self.train_log_likelihood_ = train_ll
+        return self
+
+    # ---------------------------------------------------------------- queries
+    def class_log_likelihood(self, polar: Any) -> np.ndarray:
+        """log P(x, y) for every class y: (N, n_classes), in one batched upward pass."""
+        self._check_fitted()
+        grids = check_polar(polar, allow_missing=True)
+        n, k = grids.shape[0], len(self.classes_)
+        rows = np.repeat(self._rows(grids), k, axis=0)
+        rows[:, N_CELLS] = np.tile(np.arange(k, dtype=np.float64), n)
+        return self.network_.log_likelihood(rows).reshape(n, k)
+
+    def classify_and_score(self, polar: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(P(y | x) of shape (N, n_classes), log P(x) of shape (N,)) from one pass."""
+        joint = self.class_log_likelihood(polar)
+        mx = joint.max(axis=1, keepdims=True)
+        mx = np.where(np.isfinite(mx), mx, 0.0)
+        log_px = np.log(np.exp(joint - mx).sum(axis=1)) + mx[:, 0]
+        with np.errstate(invalid="ignore"):
+            proba = np.exp(joint - log_px[:, None])
+        return proba, log_px
+
+    def predict_proba(self, polar: Any) -> np.ndarray:
+        """Class posterior P(y | x): (N, n_classes), rows sum to 1."""
+        self._check_fitted()
+        grids = check_polar(polar, allow_missing=True)
+        return self.network_.posterior(self._rows(grids), self.class_var_)
+
+    def predict(self, polar: Any) -> np.ndarray:
+        """Most probable class per grid (argmax_y P(y | x)), as label strings."""
+        proba = self.predict_proba(polar)
+        return np.asarray(self.classes_)[np.argmax(proba, axis=1)]
+
+    def score_samples(self, polar: Any) -> np.ndarray:
+        """log P(x) = log sum_y P(y) P(x | y) per grid (the novelty score)."""
+        self._check_fitted()
+        grids = check_polar(polar, allow_missing=True)
+        return self.network_.log_likelihood(self._rows(grids))
+
+    def score(self, polar: Any, labels: Sequence[str] | None = None) -> float:
+        """Mean log P(x) (no labels) or accuracy of predict (with labels)."""
+        if labels is None:
+            return float(np.mean(self.score_samples(polar)))
+        return float(np.mean(self.predict(polar) == np.asarray(labels).astype(str)))
+
+    def complete(self, polar: Any, label: str | None = None) -> np.ndarray:
+        """Fill cells given as -1 with their MPE state; observed cells are unchanged.
+
+        Without ``label`` the class is unknown too (max over classes or, with
+        ``completion="sum"``, summed upward); with ``label`` the grid is completed
+        conditioned on that class.
+        """
+        self._check_fitted()
+        grids = check_polar(polar, allow_missing=True)
+        y = None if label is None else np.float64(self._class_index(label))
+        upward = {"max": "max", "sum": "sum"}.get(self.completion)
+        if upward is None:
+            raise ValueError(f"completion: expected 'max' or 'sum', got {self.completion!r}")
+        filled, _ = self.network_.mpe(self._rows(grids, y), upward=upward)
+        out = filled[:, :N_CELLS].reshape(grids.shape).astype(np.int8)
+        return out
+
+    def generate(self, label: str) -> np.ndarray:
+        """The MPE grid (21, 56) of a class: argmax_x P(x | y=label)."""
+        self._check_fitted()
+        empty = np.full((1, N_RINGS, N_ANGLES), -1, dtype=np.int64)
+        return self.complete(empty, label=label)[0]
+
+    def sample(self, label: str | None = None, n: int = 1, seed: int | None = None) -> np.ndarray:
+        """Draw grids from P(x | y=label) (or P(x)): (n, 21, 56) int8."""
+        self._check_fitted()
+        evidence = np.full((n, N_CELLS + 1), -1.0)
+        if label is not None:
+            evidence[:, N_CELLS] = self._class_index(label)
+        X = self.network_.sample(n, evidence=evidence, seed=seed)
+        return X[:, :N_CELLS].reshape(n, N_RINGS, N_ANGLES).astype(np.int8)
+
+    def cell_marginals(self, polar: Any) -> np.ndarray:
+        """P(x_cell = s | observed cells) for every missing cell: (N, 21, 56, 3).
+
+        Observed cells get a one-hot row. Uses the derivative pass: one upward and one
+        backward pass for all cells at once.
+        """
+        self._check_fitted()
+        grids = check_polar(polar, allow_missing=True)
+        net = self.network_
+        post = net.cell_posteriors(self._rows(grids)) if hasattr(net, "cell_posteriors") else None
+        if post is None:
+            post = np.stack(
+                [net.posterior(self._rows(grids), v) for v in range(N_CELLS)], axis=1
+            )
+        post = np.asarray(post)[:, :N_CELLS, :N_STATES].reshape(
+            grids.shape[0], N_RINGS, N_ANGLES, N_STATES
+        )
+        observed = grids >= 0
+        onehot = np.eye(N_STATES)[np.clip(grids, 0, None)]
+        return np.where(observed[..., None], onehot, post)
+
+    # ------------------------------------------------------------ persistence
+    def save(self, path: str | Path) -> None:
+        """Save the trained model (spnkit model file; JSON + npz, atomic)."""
+        self._check_fitted()
+        meta = {
+            "dgsm": {
+                "version": 1,
+                "classes": list(self.classes_),
+                "class_var": int(self.class_var_),
+                "class_prior": [float(p) for p in self.class_prior_],
+                "params": {
+                    k: (str(v) if isinstance(v, Path) else v)
+                    for k, v in self.get_params().items()
+                    if not isinstance(v, dict)
+                },
+                "history": [float(h) for h in getattr(self, "history_", [])],
+                "n_train": self.n_train_,
+                "train_log_likelihood": [float(v) for v in self.train_log_likelihood_],
+            }
+        }
+        self.network_.save(path, metadata=meta)
+
+    @classmethod
+    def load(cls, path: str | Path) -> DGSM:
+        """Load a model written by :meth:`save`."""
+        import spnkit
+
+        net = spnkit.load(path)
+        meta = (getattr(net, "metadata", None) or {}).get("dgsm")
+        if meta is None:
+            raise spnkit.ModelFileError(
+                f"{path}: expected a DGSM model file (metadata key 'dgsm'), "
+                "got a plain spnkit model"
+            )
+        params = {k: v for k, v in meta["params"].items() if k in cls._param_names()}
+        model = cls(**params)
+        model.network_ = net
+        model.classes_ = list(meta["classes"])
+        model.class_var_ = int(meta["class_var"])
+        model.class_prior_ = np.asarray(meta["class_prior"], dtype=np.float64)
+        model.history_ = list(meta.get("history", []))
+        model.n_train_ = int(meta.get("n_train", 0))
+        model.train_log_likelihood_ = np.asarray(meta.get("train_log_likelihood", []))
+        return model
+
+
+def entropy(proba: np.ndarray) -> np.ndarray:
+    """Shannon entropy (nats) of each row of a probability matrix."""
+    p = np.clip(np.asarray(proba, dtype=np.float64), 1e-300, 1.0)
+    return -np.sum(np.where(proba > 0, p * np.log(p), 0.0), axis=1)
+

@@ -1,0 +1,306 @@
+"""Turn protocol results into ``report.md``, ``report.html`` and figures.
+
+Figures (PNG, matplotlib Agg): normalised confusion matrices, pooled ROC curves,
+generated prototype grid per class (polar images), completion examples (true,
+masked, filled with the mask outlined), and training curves (mean training
+log-likelihood per hard-EM iteration, per fold).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["draw_polar", "write_report"]
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def draw_polar(ax, grid: np.ndarray, mask: np.ndarray | None = None, title: str = "") -> None:
+    """Draw a (21, 56) polar grid on a polar axis, outlining the masked view in red."""
+    from .data import ANGLE_EDGES, RING_EDGES
+    from .data.plots import plot_polar
+
+    plot_polar(grid, ax=ax, title=title)
+    if mask is not None and np.any(mask):
+        theta = np.deg2rad(np.asarray(ANGLE_EDGES, dtype=float))
+        r = np.asarray(RING_EDGES, dtype=float)
+        cols = np.flatnonzero(np.asarray(mask).any(axis=0))
+        t0, t1 = theta[cols.min()], theta[cols.max() + 1]
+        for t in (t0, t1):
+            ax.plot([t, t], [r[0], r[-1]], color="#e53935", lw=1.5)
+        tt = np.linspace(t0, t1, 30)
+        ax.plot(tt, np.full_like(tt, r[-1]), color="#e53935", lw=1.5)
+        ax.plot(tt, np.full_like(tt, r[0]), color="#e53935", lw=1.5)
+
+
+def _fig_confusions(summary: dict, out: Path) -> str:
+    plt = _plt()
+    classes = summary["classes"]
+    items = list(summary["confusion"].items())
+    fig, axes = plt.subplots(1, len(items), figsize=(3.6 * len(items), 3.4), squeeze=False)
+    short = [c.replace("_", "\n") for c in classes]
+    for ax, (name, cm) in zip(axes[0], items):
+        cm = np.asarray(cm)
+        ax.imshow(cm, cmap="Blues", vmin=0, vmax=1)
+        for i in range(cm.shape[0]):
+            for j in range(cm.shape[1]):
+                ax.text(j, i, f"{cm[i, j]:.2f}", ha="center", va="center",
+                        color="white" if cm[i, j] > 0.5 else "black", fontsize=8)
+        ax.set_xticks(range(len(classes)), short, fontsize=7)
+        ax.set_yticks(range(len(classes)), short, fontsize=7)
+        ax.set_xlabel("predicted", fontsize=8)
+        ax.set_ylabel("true", fontsize=8)
+        ax.set_title(name, fontsize=9)
+    fig.tight_layout()
+    path = out / "confusion.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def _fig_roc(summary: dict, out: Path) -> str | None:
+    if not summary["roc"]:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.5, 4.2))
+    for name, r in summary["roc"].items():
+        ax.plot(r["fpr"], r["tpr"], label=f"{name} (AUC {r['auc']:.3f})")
+    ax.plot([0, 1], [0, 1], ls=":", color="grey")
+    ax.set_xlabel("false positive rate (novel accepted)")
+    ax.set_ylabel("true positive rate (known accepted)")
+    ax.set_title("Novelty detection, pooled over folds", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path = out / "roc.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def _fig_generated(summary: dict, out: Path) -> str:
+    plt = _plt()
+    gen = summary["folds"][0]["generated"]
+    classes = list(gen)
+    fig, axes = plt.subplots(
+        1, len(classes), figsize=(2.6 * len(classes), 2.8), subplot_kw={"projection": "polar"}
+    )
+    for ax, c in zip(np.atleast_1d(axes), classes):
+        draw_polar(ax, np.asarray(gen[c]), title=c.replace("_", " "))
+    fig.suptitle("MPE grid given each class (fold 1 model)", fontsize=9)
+    fig.tight_layout()
+    path = out / "generated.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def _fig_completions(summary: dict, out: Path) -> str:
+    plt = _plt()
+    ex = summary["folds"][0]["completion"]["examples"]
+    n = len(ex)
+    fig, axes = plt.subplots(
+        n, 3, figsize=(7.2, 2.4 * n), subplot_kw={"projection": "polar"}, squeeze=False
+    )
+    for row, e in zip(axes, ex):
+        true, filled, mask = (np.asarray(e[k]) for k in ("true", "filled", "mask"))
+        masked = np.where(mask, -1, true)
+        draw_polar(row[0], true, mask, f"{e['label'].replace('_', ' ')}: true")
+        draw_polar(row[1], np.where(masked < 0, 0, masked), mask, "masked (grey)")
+        draw_polar(row[2], filled, mask, f"filled ({100 * e['accuracy']:.0f}% of mask)")
+    fig.tight_layout()
+    path = out / "completions.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path.name
+
+
+def _fig_training(summary: dict, out: Path) -> str:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    for k, f in enumerate(summary["folds"]):
+        h = f["history"]
+        ax.plot(range(len(h)), h, label=f"fold {k + 1} (test floor {f['floor']})")
+    ax.set_xlabel("hard-EM iteration")
+    ax.set_ylabel("mean training log-likelihood")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = out / "training.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def _pct(m: float, s: float) -> str:
+    if np.isnan(m):
+        return "n/a"
+    return f"{100 * m:.1f} ± {100 * s:.1f}"
+
+
+def _tables(summary: dict) -> dict[str, list[list[str]]]:
+    paper_cls = {"DGSM": "92.7 ± 6.2", "SVM + geometric features (test-selected)": "85.9 ± 5.4"}
+    cls = [["method", "classification rate % (mean ± std over folds)", "paper", "how chosen"]]
+    for k, (m, s, _v) in summary["classification"].items():
+        cls.append([k, _pct(m, s), paper_cls.get(k, ""), summary["notes"].get(k, "")])
+    nov = [["method", "AUC (mean ± std over folds)", "pooled AUC", "paper", "how chosen"]]
+    paper_nov = {"DGSM": "0.81", "one-class SVM (test-selected)": "0.76"}
+    for k, (m, s, _v) in summary["novelty"].items():
+        pooled = summary["roc"].get(k, {}).get("auc")
+        nov.append([
+            k,
+            "n/a" if np.isnan(m) else f"{m:.3f} ± {s:.3f}",
+            "" if pooled is None else f"{pooled:.3f}",
+            paper_nov.get(k, ""),
+            summary["notes"].get(k, ""),
+        ])
+    cmp_ = [["method", "masked cells correct % (mean ± std)", "ms per completion", "paper", "notes"]]
+    paper_cmp = {"DGSM": "77.1 ± 1.0", "DCGAN": "75.8 ± 1.5"}
+    for k, (m, s, _v) in summary["completion"].items():
+        t = summary["completion_seconds"].get(k)
+        cmp_.append([
+            k, _pct(m, s), "" if t is None else f"{1000 * t:.2f}", paper_cmp.get(k, ""),
+            summary["notes"].get(k, ""),
+        ])
+    return {"classification": cls, "novelty": nov, "completion": cmp_}
+
+
+def _md_table(rows: list[list[str]]) -> str:
+    head = "| " + " | ".join(rows[0]) + " |"
+    sep = "|" + "|".join("---" for _ in rows[0]) + "|"
+    body = ["| " + " | ".join(r) + " |" for r in rows[1:]]
+    return "\n".join([head, sep, *body])
+
+
+def _html_table(rows: list[list[str]]) -> str:
+    h = "".join(f"<th>{html.escape(c)}</th>" for c in rows[0])
+    b = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows[1:]
+    )
+    return f"<table><thead><tr>{h}</tr></thead><tbody>{b}</tbody></table>"
+
+
+def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str, Any] | None = None) -> Path:
+    """Write report.md, report.html, results.json and figures into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    context = context or {}
+    figs = {
+        "Normalised confusion matrices (summed over folds)": _fig_confusions(summary, out),
+        "Novelty ROC curves": _fig_roc(summary, out),
+        "Generated prototypes (MPE given the class)": _fig_generated(summary, out),
+        "Completion examples (mask outlined in red)": _fig_completions(summary, out),
+        "Training curves": _fig_training(summary, out),
+    }
+    figs = {k: v for k, v in figs.items() if v}
+    tables = _tables(summary)
+    folds = summary["folds"]
+    fold_rows = [["fold", "test floor", "train", "test", "novel", "DGSM fit s", "EM iters",
+                  "class. rate %", "AUC", "completion %"]]
+    for k, f in enumerate(folds):
+        auc = f["novelty"]["auc"]
+        fold_rows.append([
+            str(k + 1), str(f["floor"]), str(f["n_train"]), str(f["n_test"]), str(f["n_novel"]),
+            f"{f['fit_seconds']:.1f}", str(max(len(f["history"]) - 1, 0)),
+            f"{100 * f['classification_rate']:.1f}", "n/a" if auc is None else f"{auc:.3f}",
+            f"{100 * f['completion']['accuracy']:.1f}",
+        ])
+    online = [
+        f"- classification + novelty: {1000 * np.median([f['seconds_per_classification'] for f in folds]):.2f} ms per grid (batched, median over folds)",
+        f"- completion: {1000 * summary['completion_seconds']['DGSM']:.2f} ms per grid (batched)",
+    ]
+    thr = [
+        f"- fold {k + 1}: threshold {f['novelty']['threshold']:.1f} (5% quantile of training log P(x)); "
+        f"accepts {100 * f['novelty']['threshold_tpr']:.0f}% of known test places"
+        + (f", rejects {100 * f['novelty']['threshold_tnr']:.0f}% of novel ones" if f['novelty']['threshold_tnr'] is not None else "")
+        for k, f in enumerate(folds)
+    ]
+    ctx_lines = [f"- {k}: {v}" for k, v in context.items()]
+    md = [
+        "# DGSM reproduction report",
+        "",
+        "One DGSM per fold (leave one floor out), trained once with hard EM and used for all four experiments.",
+        "",
+        *ctx_lines,
+        f"- total protocol time: {summary['seconds']:.0f} s",
+        "",
+        "## Semantic place classification",
+        _md_table(tables["classification"]),
+        "",
+        "## Novelty detection",
+        _md_table(tables["novelty"]),
+        "",
+        "Thresholds for online use (chosen on training data only):",
+        *thr,
+        "",
+        "## Completion of a masked 90-degree view",
+        _md_table(tables["completion"]),
+        "",
+        "## Per fold",
+        _md_table(fold_rows),
+        "",
+        "## Timing of the DGSM queries",
+        *online,
+        "",
+        "## Figures",
+        *[f"### {k}\n![{k}]({v})\n" for k, v in figs.items()],
+    ]
+    md_text = "\n".join(md) + "\n"
+    _atomic_write_text(out / "report.md", md_text)
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;"
+        "font-size:14px}th{background:#f4f4f4}img{max-width:100%}"
+    )
+    parts = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>DGSM report</title><style>{style}</style></head><body>",
+        "<h1>DGSM reproduction report</h1>",
+        "<p>One DGSM per fold (leave one floor out), trained once with hard EM and used for all four experiments.</p>",
+        "<ul>" + "".join(f"<li>{html.escape(f'{k}: {v}')}</li>" for k, v in context.items())
+        + f"<li>total protocol time: {summary['seconds']:.0f} s</li></ul>",
+        "<h2>Semantic place classification</h2>", _html_table(tables["classification"]),
+        "<h2>Novelty detection</h2>", _html_table(tables["novelty"]),
+        "<ul>" + "".join(f"<li>{html.escape(t[2:])}</li>" for t in thr) + "</ul>",
+        "<h2>Completion of a masked 90-degree view</h2>", _html_table(tables["completion"]),
+        "<h2>Per fold</h2>", _html_table(fold_rows),
+        "<h2>Timing</h2><ul>" + "".join(f"<li>{html.escape(t[2:])}</li>" for t in online) + "</ul>",
+        "<h2>Figures</h2>",
+        *[f"<h3>{html.escape(k)}</h3><img src='{v}' alt='{html.escape(k)}'>" for k, v in figs.items()],
+        "</body></html>",
+    ]
+    _atomic_write_text(out / "report.html", "\n".join(parts))
+    _atomic_write_text(out / "results.json", json.dumps(_jsonable(summary), indent=1))
+    return out / "report.md"
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    return obj
+

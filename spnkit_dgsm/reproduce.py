@@ -1,0 +1,134 @@
+"""The main job: reproduce the paper's experiments and write the report.
+
+``spnkit-dgsm reproduce`` runs the leave-one-floor-out protocol of
+:mod:`spnkit_dgsm.experiment` on the embedded simulated building (cached after the
+first run) or, with ``--data DIR``, on real floors given as ROS maps + places CSV,
+and writes ``report/report.md``, ``report/report.html``, ``report/results.json`` and
+figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_command", "reproduce"]
+
+
+def _load_real_floors(data_dir: Path, label_map: Path | None):
+    """Every ``*.yaml`` map in ``data_dir`` with a ``<stem>.csv`` or ``<stem>_places.csv``."""
+    from .data import Dataset, from_ros_map
+
+    maps = sorted(data_dir.glob("*.yaml"))
+    if not maps:
+        raise SystemExit(f"--data {data_dir}: expected ROS map YAML files (*.yaml), found none")
+    mapping = None
+    if label_map is not None:
+        mapping = json.loads(Path(label_map).read_text())
+    parts = []
+    for floor, y in enumerate(maps):
+        candidates = [y.with_suffix(".csv"), y.with_name(y.stem + "_places.csv")]
+        csv = next((c for c in candidates if c.exists()), None)
+        if csv is None:
+            raise SystemExit(
+                f"--data: map {y.name} has no places file; expected one of "
+                + ", ".join(c.name for c in candidates)
+            )
+        ds = from_ros_map(y, csv, label_map=mapping)
+        ds.floor[:] = floor
+        parts.append(ds)
+    return Dataset.concatenate(parts)
+
+
+def reproduce(
+    out_dir: str | Path = "report",
+    *,
+    quick: bool = False,
+    data: str | Path | None = None,
+    label_map: str | Path | None = None,
+    seed: int = 0,
+    baselines: bool = True,
+    cache_dir: str | Path | None = None,
+    max_iter: int | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the protocol and write the report; returns the summary dict."""
+    from .data import default_dataset
+    from .experiment import ProtocolOptions, run_protocol
+    from .report import write_report
+
+    t0 = time.perf_counter()
+    if data is None:
+        dataset = default_dataset(cache_dir=cache_dir, **({"quick": True} if quick else {}))
+        source = "simulated office building (embedded default data)"
+    else:
+        dataset = _load_real_floors(Path(data), Path(label_map) if label_map else None)
+        source = f"real floors from {data}"
+    t_data = time.perf_counter() - t0
+    params: dict[str, Any] = {}
+    if max_iter is not None:
+        params["max_iter"] = max_iter
+    opts = ProtocolOptions(
+        seed=seed, quick=quick, baselines=baselines, model_params=params, progress=progress
+    )
+    summary = run_protocol(dataset, opts)
+    counts = {}
+    for lab in dataset.label:
+        counts[str(lab)] = counts.get(str(lab), 0) + 1
+    context = {
+        "data": source,
+        "places per class": ", ".join(f"{k}: {v}" for k, v in sorted(counts.items())),
+        "floors": len({int(f) for f in dataset.floor}),
+        "data preparation": f"{t_data:.1f} s (cached after the first run)",
+        "mode": "quick" if quick else "full",
+        "seed": seed,
+        "machine": f"{platform.machine()}, Python {platform.python_version()}",
+    }
+    path = write_report(summary, out_dir, context)
+    summary["report_path"] = str(path)
+    return summary
+
+
+def add_command(subparsers) -> None:
+    """Register ``reproduce`` on an argparse sub-parser collection."""
+    p = subparsers.add_parser(
+        "reproduce",
+        help="run the paper's experiments (4 leave-one-floor-out folds) and write report/",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", default="report", help="report directory (default: report)")
+    p.add_argument("--quick", action="store_true", help="small, fast run (under 2 minutes)")
+    p.add_argument("--data", help="directory of real floors: ROS map YAML + places CSV per floor")
+    p.add_argument("--label-map", help="JSON mapping your label strings to model classes")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-iter", type=int, default=None, help="hard-EM iterations cap")
+    p.add_argument("--no-baselines", action="store_true", help="DGSM only")
+    p.add_argument("--cache-dir", help="where the simulated data set is cached")
+    p.set_defaults(func=_run_cli)
+
+
+def _run_cli(args) -> int:
+    summary = reproduce(
+        args.out,
+        quick=args.quick,
+        data=args.data,
+        label_map=args.label_map,
+        seed=args.seed,
+        baselines=not args.no_baselines,
+        cache_dir=args.cache_dir,
+        max_iter=args.max_iter,
+        progress=True,
+    )
+    cls = summary["classification"]["DGSM"]
+    print(f"DGSM classification rate: {100 * cls[0]:.1f} ± {100 * cls[1]:.1f} %")
+    nov = summary["novelty"]["DGSM"]
+    print(f"DGSM novelty AUC: {nov[0]:.3f}")
+    cmp_ = summary["completion"]["DGSM"]
+    print(f"DGSM completion: {100 * cmp_[0]:.1f} ± {100 * cmp_[1]:.1f} % of masked cells")
+    print(f"report: {summary['report_path']}")
+    return 0
