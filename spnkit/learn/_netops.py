@@ -32,26 +32,19 @@ def num_vars(net: Any) -> int:
 
 
 def check_data(net: Any, X: Any) -> np.ndarray:
-    """2-D float array with the network's number of columns (clear errors otherwise)."""
+    """Validated float64 copy of ``X`` (the network's own checks, plus: not empty)."""
     arr = np.asarray(X)
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number)
-                                   or arr.dtype == bool):
-        raise TypeError(f"X: expected a numeric array of shape (n, {num_vars(net)}), got "
-                        f"dtype {arr.dtype}")
-    if arr.ndim != 2:
-        raise ValueError(f"X: expected a 2-D array of shape (n, {num_vars(net)}), got shape "
-                         f"{arr.shape}")
-    if arr.shape[0] == 0:
+    if arr.ndim == 2 and arr.shape[0] == 0:
         raise ValueError("X: expected at least one row of training data, got 0 rows")
-    if arr.shape[1] != num_vars(net):
-        raise ValueError(f"X: expected {num_vars(net)} columns (one per variable), got "
-                         f"{arr.shape[1]}")
-    return np.ascontiguousarray(arr, dtype=np.float64)
+    return net.check_data(arr)
 
 
 def edge_ptr(net: Any) -> np.ndarray:
     """``ptr`` such that sum node i owns ``weights[ptr[i]:ptr[i+1]]``."""
-    return np.asarray(net.edge_ptr, dtype=np.int64)
+    ptr = getattr(net, "sum_edge_ptr", None)
+    if ptr is None:
+        ptr = net.edge_ptr
+    return np.asarray(ptr, dtype=np.int64)
 
 
 def get_weights(net: Any) -> np.ndarray:
@@ -65,67 +58,45 @@ def set_weights(net: Any, w: np.ndarray) -> None:
 
 def soft_counts(net: Any, X: np.ndarray, learn_leaves: bool):
     """(expected edge counts summed over rows, total log-likelihood, leaf stats)."""
-    if learn_leaves:
-        counts, ll, leaf = net.expected_counts(X, leaf_stats=True)
-        return counts, ll, _flatten_leaf_stats(leaf)
     counts, ll = net.expected_counts(X)
-    return counts, ll, {}
+    leaf = _leaf_stats(net, X, soft=True) if learn_leaves else {}
+    return counts, ll, leaf
 
 
 def hard_counts(net: Any, X: np.ndarray, upward: str, weighted: bool, learn_leaves: bool):
     """(hard edge counts, total log-likelihood, leaf stats) of one hard E step."""
-    kw = {"upward": upward, "weighted": weighted}
-    if learn_leaves:
-        out = net.mpe_counts(X, leaf_stats=True, **kw)
-    else:
-        out = net.mpe_counts(X, **kw)
-    leaf: dict = {}
-    ll = None
-    if isinstance(out, tuple):
-        counts = out[0]
-        if len(out) > 1:
-            ll = out[1]
-        if len(out) > 2:
-            leaf = _flatten_leaf_stats(out[2])
-    else:
-        counts = out
-    if ll is None or upward != "sum":
-        ll = float(np.sum(net.log_likelihood(X)))
+    counts, log_sum = net.mpe_counts(X, upward=upward, weighted=weighted)
+    ll = log_sum if upward == "sum" else float(np.sum(net.log_likelihood(X)))
+    leaf = (_leaf_stats(net, X, soft=False, upward=upward, weighted=weighted)
+            if learn_leaves else {})
     return counts, float(ll), leaf
 
 
-def _flatten_leaf_stats(leaf: Any) -> dict[str, np.ndarray]:
-    """Leaf statistics as ``{"<group>:<name>": array}`` (from a list of dicts per group)."""
-    if isinstance(leaf, dict):
-        return {str(k): np.asarray(v) for k, v in leaf.items()}
-    out = {}
-    for gi, st in enumerate(leaf):
-        for k, v in (st or {}).items():
-            out[f"{gi}:{k}"] = np.asarray(v)
-    return out
+def _leaf_stats(net: Any, X: np.ndarray, **kw: Any) -> dict[str, np.ndarray]:
+    """Leaf statistics flattened to ``{"<kind>:<name>": array}``."""
+    if not leaf_groups(net):
+        return {}
+    stats, _ = net.leaf_stats(X, **kw)
+    return {f"{kind}:{k}": np.asarray(v) for kind, st in stats.items() for k, v in st.items()}
 
 
 def leaf_groups(net: Any) -> list[tuple[str, type, dict[str, np.ndarray]]]:
-    """``(kind, leaf class, packed parameters)`` for every leaf group of the network."""
-    groups = getattr(net, "leaf_groups", None)
-    if groups is None:
-        return []
-    out = []
-    for g in groups:
-        out.append((g.kind, g.cls, {k: np.asarray(v) for k, v in g.params.items()}))
-    return out
+    """``(kind, leaf class, packed parameters)`` for every non-indicator leaf type."""
+    types = getattr(net, "leaf_types", None) or {}
+    return [(kind, t["cls"], {k: np.asarray(v) for k, v in t["params"].items()})
+            for kind, t in types.items()]
 
 
-def set_leaf_params(net: Any, group: int, params: dict[str, np.ndarray]) -> None:
-    net.set_leaf_params(group, params)
+def set_leaf_params(net: Any, kind: str, params: dict[str, np.ndarray]) -> None:
+    net.set_leaf_params(kind, params)
 
 
 def get_params(net: Any) -> dict[str, np.ndarray]:
     """All learnable parameters as a flat dict of arrays (a copy)."""
     out = {"weights": get_weights(net)}
-    for gi, (_, _, params) in enumerate(leaf_groups(net)):
+    for kind, _, params in leaf_groups(net):
         for k, v in params.items():
-            out[f"leaf{gi}_{k}"] = np.array(v)
+            out[f"leaf.{kind}.{k}"] = np.array(v)
     return out
 
 
@@ -135,11 +106,11 @@ def set_params(net: Any, params: dict[str, np.ndarray]) -> None:
     if w.shape != get_weights(net).shape:
         raise ValueError(f"parameters: expected {get_weights(net).size} weights, got {w.size}")
     set_weights(net, w)
-    for gi, (_, _, old) in enumerate(leaf_groups(net)):
-        new = {k: np.asarray(params[f"leaf{gi}_{k}"]) for k in old
-               if f"leaf{gi}_{k}" in params}
+    for kind, _, old in leaf_groups(net):
+        new = {k: np.asarray(params[f"leaf.{kind}.{k}"]) for k in old
+               if f"leaf.{kind}.{k}" in params}
         if new:
-            set_leaf_params(net, gi, dict(old, **new))
+            set_leaf_params(net, kind, dict(old, **new))
 
 
 def init_params(net: Any, init: str, rng: np.random.Generator, learn_leaves: bool) -> None:
@@ -161,7 +132,8 @@ def init_params(net: Any, init: str, rng: np.random.Generator, learn_leaves: boo
     set_weights(net, w)
     if init != "random" or not learn_leaves:
         return
-    for gi, (kind, _, params) in enumerate(leaf_groups(net)):
+    for kind, _, params in leaf_groups(net):
+        gi = kind
         if kind == "categorical":
             k = params["num_states"]
             probs = np.zeros_like(params["probs"])

@@ -9,6 +9,7 @@ Files are written to a temporary name and moved into place (atomic).
 from __future__ import annotations
 
 import json
+import logging
 import os
 import tempfile
 from typing import Any
@@ -19,6 +20,8 @@ from . import _netops
 from .history import FitHistory
 
 __all__ = ["load_state", "save_state"]
+
+log = logging.getLogger("spnkit.learn")
 
 FORMAT = "spnkit-fit-checkpoint"
 VERSION = 1
@@ -67,7 +70,10 @@ def save_state(directory: str | os.PathLike, net: Any, method: str, state: dict,
 
     _atomic_write(os.path.join(directory, "state.json"), write_json)
     if hasattr(net, "save"):
-        net.save(os.path.join(directory, "model"))
+        try:
+            net.save(os.path.join(directory, "model"))
+        except ImportError as exc:  # model files unavailable: the state above suffices
+            log.warning("checkpoint: model file not written (%s)", exc)
 
 
 def load_state(directory: str | os.PathLike) -> dict | None:

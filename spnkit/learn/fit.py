@@ -167,6 +167,8 @@ def fit(
         raise ValueError(f"upward: expected one of {UPWARD_KINDS}, got {upward!r}")
     initial_count = _check_float("initial_count", initial_count)
     var_floor = _check_float("var_floor", var_floor)
+    if var_floor <= 0:
+        raise ValueError(f"var_floor: expected a positive float, got {var_floor!r}")
     if leaf_smoothing is not None:
         leaf_smoothing = _check_float("leaf_smoothing", leaf_smoothing)
     checkpoint_every = _check_int("checkpoint_every", checkpoint_every, 1)

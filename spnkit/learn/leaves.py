@@ -62,13 +62,13 @@ def leaf_m_step(net: Any, leaf_stats: dict[str, np.ndarray], smoothing: float,
                 var_floor: float) -> None:
     """Update every learnable leaf group of ``net`` in place from E-step statistics.
 
-    ``leaf_stats`` keys are ``"<group index>:<statistic name>"``.
+    ``leaf_stats`` keys are ``"<leaf kind>:<statistic name>"``.
     """
-    for gi, (kind, cls, params) in enumerate(_netops.leaf_groups(net)):
-        prefix = f"{gi}:"
+    for kind, cls, params in _netops.leaf_groups(net):
+        prefix = f"{kind}:"
         st = {k[len(prefix):]: v for k, v in leaf_stats.items() if k.startswith(prefix)}
         if not st:
             continue
         new = update_leaf_params(kind, cls, params, st, smoothing, var_floor)
         if new is not None:
-            _netops.set_leaf_params(net, gi, new)
+            _netops.set_leaf_params(net, kind, new)

@@ -23,9 +23,9 @@ class EMStats:
             statistics were computed with (the quantity EM reports and stops on).
         edge_counts: one float per sum edge, in the order of ``net.weights``:
             expected (soft EM) or hard (hard EM) number of rows using that edge.
-        leaf: per leaf kind, an array of leaf statistics (see ``spnkit.learn.leaves``):
-            ``"discrete"`` (num_discrete_leaves, max_states) state counts and
-            ``"gaussian"`` (num_gaussian_leaves, 3) sums of r, r*x, r*x**2.
+        leaf: leaf statistics keyed ``"<leaf kind>:<name>"`` (see
+            ``spnkit.learn.leaves``), e.g. ``"categorical:counts"`` (leaves, states)
+            and ``"gaussian:moments"`` (leaves, 3) sums of r, r*x, r*x**2.
     """
 
     n: int

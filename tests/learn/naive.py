@@ -44,6 +44,27 @@ def sum_nodes(root: Node) -> list[Sum]:
     return [n for n in topological_order(root) if isinstance(n, Sum)]
 
 
+def _downward(root: Node, x: np.ndarray, upward: str, weighted: bool):
+    """(reached node ids, chosen child per reached sum) of the max downward pass."""
+    vals = node_values(root, x, upward)
+    reached = {id(root)}
+    chosen = {}
+    for node in reversed(topological_order(root)):
+        if id(node) not in reached:
+            continue
+        if isinstance(node, Product):
+            reached.update(id(c) for c in node.children)
+        elif isinstance(node, Sum):
+            scores = [
+                ((math.log(w) if w > 0 else -math.inf) if weighted else 0.0) + vals[id(c)]
+                for w, c in zip(node.weights, node.children)
+            ]
+            best = int(np.argmax(scores))
+            chosen[id(node)] = best
+            reached.add(id(node.children[best]))
+    return reached, chosen
+
+
 def hard_counts(
     root: Node, X: np.ndarray, upward: str = "sum", weighted: bool = True
 ) -> dict[int, np.ndarray]:
@@ -53,26 +74,17 @@ def hard_counts(
     the child maximising ``w_c * S_c`` (or ``S_c`` when not ``weighted``; first
     index on ties), a reached product reaches all its children.
     """
-    sums = sum_nodes(root)
-    counts = {id(s): np.zeros(len(s.children)) for s in sums}
-    order = topological_order(root)
+    counts = {id(s): np.zeros(len(s.children)) for s in sum_nodes(root)}
     for x in np.asarray(X, dtype=float):
-        vals = node_values(root, x, upward)
-        reached = {id(root)}
-        for node in reversed(order):
-            if id(node) not in reached:
-                continue
-            if isinstance(node, Product):
-                reached.update(id(c) for c in node.children)
-            elif isinstance(node, Sum):
-                scores = [
-                    ((math.log(w) if w > 0 else -math.inf) if weighted else 0.0) + vals[id(c)]
-                    for w, c in zip(node.weights, node.children)
-                ]
-                best = int(np.argmax(scores))
-                counts[id(node)][best] += 1
-                reached.add(id(node.children[best]))
+        _, chosen = _downward(root, x, upward, weighted)
+        for sid, c in chosen.items():
+            counts[sid][c] += 1
     return counts
+
+
+def hard_reached(root: Node, X: np.ndarray, upward: str = "sum", weighted: bool = True):
+    """Per row, the set of node ids the max downward pass reaches."""
+    return [_downward(root, x, upward, weighted)[0] for x in np.asarray(X, dtype=float)]
 
 
 def induced_trees(root: Node):
@@ -152,4 +164,46 @@ def expected_counts_fd(root: Node, X: np.ndarray, eps: float = 1e-5) -> dict[int
                 total += (vu - vd) / (2 * eps)
             grads[c] = total
         out[id(s)] = grads
+    return out
+
+
+def with_params(root: Node, weights: dict[int, np.ndarray]) -> Node:
+    """A copy of ``root`` whose sum nodes (by ``id``) get new weights."""
+    mapping: dict[int, Node] = {}
+    for n in topological_order(root):
+        if isinstance(n, Leaf):
+            mapping[id(n)] = n
+        elif isinstance(n, Product):
+            mapping[id(n)] = Product([mapping[id(c)] for c in n.children])
+        else:
+            w = weights.get(id(n), n.weights)
+            mapping[id(n)] = Sum([mapping[id(c)] for c in n.children], w, normalize=True)
+    return mapping[id(root)]
+
+
+def hard_em_step(root: Node, X: np.ndarray, prior: dict[int, np.ndarray] | float,
+                 smoothing: float, upward: str = "sum", weighted: bool = True):
+    """One reference hard-EM update: weights ~ prior + counts + smoothing.
+
+    Returns ``(new root, counts)``; ``prior`` is a scalar or per-sum arrays.
+    """
+    counts = hard_counts(root, X, upward, weighted)
+    new = {}
+    for sid, c in counts.items():
+        p = prior if np.isscalar(prior) else prior[sid]
+        new[sid] = c + p + smoothing
+    return with_params(root, new), counts
+
+
+def edge_posteriors(root: Node, x: np.ndarray) -> dict[int, np.ndarray]:
+    """P(edge used | x) per sum node (dS/dS_k from value overrides; S is affine in S_k)."""
+    s = naive_value(root, x)
+    out = {}
+    for node in topological_order(root):
+        if isinstance(node, Sum):
+            d = naive_value(root, x, override={node: 1.0}) - naive_value(
+                root, x, override={node: 0.0}
+            )
+            vals = np.array([naive_value(c, x) for c in node.children])
+            out[id(node)] = node.weights * vals * d / s if s > 0 else np.zeros(len(vals))
     return out
