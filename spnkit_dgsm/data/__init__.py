@@ -1,0 +1,44 @@
+"""DGSM data: simulated office building, real-robot loaders and the polar-grid pipeline."""
+
+from .dataset import KNOWN_CLASSES, NOVEL_CLASSES, Dataset
+from .grid import (
+    ANGLE_EDGES,
+    CART_CELLS,
+    CART_EXTENT,
+    N_ANGLES,
+    N_RINGS,
+    RING_EDGES,
+    GridMap,
+    cartesian_from_map,
+    local_grids,
+    polar_from_map,
+    virtual_scan,
+)
+from .mapping import OccupancyMapper
+from .simulate import GENERATOR_VERSION, simulate, simulate_building
+
+__all__ = [
+    "ANGLE_EDGES",
+    "CART_CELLS",
+    "CART_EXTENT",
+    "GENERATOR_VERSION",
+    "KNOWN_CLASSES",
+    "NOVEL_CLASSES",
+    "N_ANGLES",
+    "N_RINGS",
+    "RING_EDGES",
+    "Dataset",
+    "GridMap",
+    "OccupancyMapper",
+    "cartesian_from_map",
+    "local_grids",
+    "polar_from_map",
+    "simulate",
+    "simulate_building",
+    "virtual_scan",
+]
+
+from .rosmap import read_ros_map, write_ros_map
+from .sources import default_dataset, from_ros_map, write_building
+
+__all__ += ["default_dataset", "from_ros_map", "read_ros_map", "write_building", "write_ros_map"]

@@ -1,0 +1,184 @@
+"""Datasets from files: ROS maps + labelled places, the simulator's output, the cached default."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .dataset import KNOWN_CLASSES, NOVEL_CLASSES, Dataset
+from .grid import GridMap, local_grids, virtual_scan
+from .rosmap import (
+    read_places_csv,
+    read_ros_map,
+    write_places_csv,
+    write_rooms_json,
+    write_ros_map,
+)
+
+__all__ = [
+    "default_cache_dir",
+    "default_dataset",
+    "from_ros_map",
+    "load_label_map",
+    "resolve_labels",
+    "write_building",
+]
+
+
+def load_label_map(label_map) -> tuple[dict[str, str | None], list[str] | None, list[str] | None]:
+    """Normalise a label map: a dict ``{user: class or None}`` or a JSON/YAML file.
+
+    A file may hold the flat mapping or ``{"classes": {...}, "known": [...], "novel": [...]}``.
+    Returns ``(mapping, known, novel)`` (``known``/``novel`` may be None).
+    """
+    if label_map is None:
+        return {}, None, None
+    if isinstance(label_map, (str, os.PathLike)):
+        path = Path(label_map)
+        if not path.exists():
+            raise FileNotFoundError(f"label map file not found: {path}")
+        try:
+            label_map = yaml.safe_load(path.read_text())  # YAML is a superset of JSON
+        except yaml.YAMLError as err:
+            raise ValueError(f"{path}: label map is not valid JSON/YAML ({err})") from err
+    if not isinstance(label_map, dict):
+        raise TypeError(f"label_map must be a mapping of user labels to classes, got "
+                        f"{type(label_map).__name__}")
+    known = novel = None
+    if "classes" in label_map and isinstance(label_map["classes"], dict):
+        known = label_map.get("known")
+        novel = label_map.get("novel")
+        label_map = label_map["classes"]
+    mapping = {str(k): (None if v is None else str(v)) for k, v in label_map.items()}
+    return mapping, (list(known) if known else None), (list(novel) if novel else None)
+
+
+def resolve_labels(labels: np.ndarray, label_map=None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Map user labels to model classes. Returns (labels, keep mask, class metadata)."""
+    mapping, known, novel = load_label_map(label_map)
+    labels = np.asarray(labels, dtype=str)
+    if mapping:
+        unknown = sorted(set(labels.tolist()) - set(mapping))
+        if unknown:
+            raise ValueError(f"labels {unknown} are not in the label map; map each user label to a "
+                             f"class (or to null to drop it). Mapped labels: {sorted(mapping)}")
+        out = np.asarray([mapping[v] or "" for v in labels], dtype=str)
+        keep = np.asarray([mapping[v] is not None for v in labels])
+    else:
+        allowed = set(KNOWN_CLASSES) | set(NOVEL_CLASSES)
+        unknown = sorted(set(labels.tolist()) - allowed)
+        if unknown:
+            raise ValueError(f"unknown labels {unknown}; expected one of {sorted(allowed)} or pass "
+                             f"label_map={{'your label': 'class', ...}} to map them")
+        out, keep = labels, np.ones(len(labels), dtype=bool)
+    known = known or [c for c in KNOWN_CLASSES]
+    targets = sorted(set(out[keep].tolist()))
+    novel = novel or sorted(set(NOVEL_CLASSES) | {t for t in targets if t not in known})
+    return out, keep, {"known_classes": list(known), "novel_classes": list(novel)}
+
+
+def _observe(grid: GridMap, x, y, scan_max_range: float):
+    polar, cart = local_grids(grid, x=x, y=y)
+    scan = virtual_scan(grid, x=x, y=y, max_range=scan_max_range)
+    return polar, cart, scan
+
+
+def from_ros_map(map_yaml, places_csv, label_map=None, floor: int = 0,
+                 scan_max_range: float = 10.0) -> Dataset:
+    """Dataset from a ROS map (YAML + image) and labelled places (CSV ``x,y[,theta],label``).
+
+    Local polar/Cartesian grids are what is visible from each place in the map
+    within 5 m; the 360-degree virtual scan is ray-cast in the same map. Places
+    outside the map or inside occupied cells are skipped with a warning.
+    ``label_map`` maps user labels to model classes (see :func:`load_label_map`).
+    """
+    grid = read_ros_map(map_yaml)
+    places = read_places_csv(places_csv)
+    labels, keep, classes = resolve_labels(places["label"], label_map)
+    x, y = places["x"], places["y"]
+    inside = grid.contains(x, y)
+    in_wall = inside & (grid.value_at(x, y) == 2)
+    n_out, n_wall = int((~inside).sum()), int(in_wall.sum())
+    if n_out or n_wall:
+        warnings.warn(f"{places_csv}: skipped {n_out} place(s) outside the map and {n_wall} inside "
+                      f"occupied cells (of {len(x)})", stacklevel=2)
+    sel = keep & inside & ~in_wall
+    polar, cart, scan = _observe(grid, x[sel], y[sel], scan_max_range)
+    meta = {"source": "ros_map", "map_yaml": str(map_yaml), "places_csv": str(places_csv),
+            "scan_max_range": float(scan_max_range), "resolution": grid.resolution,
+            "skipped_outside": n_out, "skipped_in_wall": n_wall, **classes}
+    return Dataset(polar=polar, cartesian=cart, scan=scan, label=labels[sel],
+                   floor=np.full(int(sel.sum()), floor), x=x[sel], y=y[sel],
+                   theta=places["theta"][sel], metadata=meta)
+
+
+def _rect_poly(r) -> list[list[float]]:
+    x0, y0, x1, y1 = (round(float(v), 4) for v in r)
+    return [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+
+
+def floor_rooms(floor) -> list[dict]:
+    """Room outlines of a simulated floor (doorways, rooms, corridor pieces)."""
+    rooms = [{"id": i, "category": "doorway", "polygon": _rect_poly(r)} for i, r in floor.doorways]
+    for r in floor.rooms:
+        cat = r.category if r.category not in ("open", "closed") else "other"
+        rooms.append({"id": r.id, "category": cat, "polygon": _rect_poly(r.rect),
+                      "visited": bool(r.visited)})
+    rooms += [{"id": 2000, "category": "corridor", "polygon": _rect_poly(r)}
+              for r in floor.corridor]
+    return rooms
+
+
+def write_building(building, out_dir, image_format: str = "pgm") -> dict[str, list[Path]]:
+    """Write each floor (robot map YAML + image, true map, places CSV, rooms JSON) and the dataset."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, list[Path]] = {"maps": [], "places": [], "rooms": [], "dataset": []}
+    for f in building.floors:
+        stem = f"floor{f.index}"
+        written["maps"].append(write_ros_map(f.robot_map, out / f"{stem}_map.yaml", image_format))
+        write_ros_map(f.truth, out / f"{stem}_truth.yaml", image_format)
+        p = f.places
+        written["places"].append(write_places_csv(out / f"{stem}_places.csv", p["x"], p["y"],
+                                                  p["label"], p["theta"]))
+        written["rooms"].append(write_rooms_json(out / f"{stem}_rooms.json", floor_rooms(f),
+                                                 floor=f.index, frame="map", units="m"))
+    written["dataset"].append(building.dataset.save(out / "dataset.npz"))
+    return written
+
+
+def default_cache_dir() -> Path:
+    """``$SPNKIT_DGSM_CACHE`` or ``~/.cache/spnkit_dgsm``."""
+    env = os.environ.get("SPNKIT_DGSM_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "spnkit_dgsm"
+
+
+def default_dataset(cache_dir=None, **sim_options) -> Dataset:
+    """The default simulated dataset (4 floors, seed 0 unless overridden), cached on disk.
+
+    The cache key covers the generator version and every option, so changing
+    either makes a new file.
+    """
+    from .simulate import DEFAULT_OPTIONS, GENERATOR_VERSION, simulate
+
+    opts = {"floors": 4, "seed": 0, **DEFAULT_OPTIONS, **sim_options}
+    key_src = json.dumps({"version": GENERATOR_VERSION, **opts}, sort_keys=True, default=list)
+    key = hashlib.sha256(key_src.encode()).hexdigest()[:16]
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = cache / f"simulated_{key}.npz"
+    if path.exists():
+        try:
+            return Dataset.load(path)
+        except ValueError:
+            pass  # unreadable cache file: regenerate
+    floors, seed = opts.pop("floors"), opts.pop("seed")
+    ds = simulate(floors=floors, seed=seed, **{k: v for k, v in opts.items()
+                                               if k in DEFAULT_OPTIONS})
+    ds.save(path)
+    return ds
