@@ -1,0 +1,148 @@
+"""The plugin manager factory and the registry: conflicts, failures, caching, extra hooks."""
+
+import subprocess
+import sys
+import types
+import warnings
+
+import pytest
+
+import spnkit
+from spnkit import ConfigError, PluginError, hookimpl
+from spnkit.dsl import build
+from spnkit.hookspecs import hookspec
+from spnkit.plugins import (
+    PluginConflictError,
+    PluginFailureWarning,
+    get_plugin_manager,
+    get_registry,
+    make_registry,
+    reset_registry,
+)
+
+from .helpers import BrokenPlugin, GeneratorPlugin, registry
+
+
+def test_duplicate_name_error_names_both_plugins():
+    with pytest.raises(PluginConflictError) as e:
+        registry(("first", GeneratorPlugin("chain")), ("second", GeneratorPlugin("chain")))
+    assert str(e.value) == (
+        "generator 'chain' is registered by both plugins 'first' and 'second'")
+    assert isinstance(e.value, PluginError)
+
+
+def test_duplicate_of_a_builtin_names_builtins():
+    with pytest.raises(PluginConflictError, match="'dense' is registered by both plugins "
+                       "'builtins' and 'mine'"):
+        registry(("mine", GeneratorPlugin("dense")))
+
+
+def test_conflict_can_be_reported_instead_of_raised():
+    with pytest.warns(PluginFailureWarning, match="second"):
+        reg = registry(("first", GeneratorPlugin("chain")), ("second", GeneratorPlugin("chain")),
+                       on_conflict="report")
+    assert reg.plugins["second"].status == "failed"
+    assert reg.generators["chain"].plugin == "first"
+
+
+def test_failing_plugin_is_reported_by_name_and_others_still_load():
+    with pytest.warns(PluginFailureWarning, match="'broken'.*RuntimeError: boom"):
+        reg = registry(("broken", BrokenPlugin()), ("good", GeneratorPlugin("chain")))
+    assert reg.failed == {"broken": "RuntimeError: boom"}
+    assert "half_registered" not in reg.leaf_kinds  # all-or-nothing per plugin
+    assert reg.generators["chain"].plugin == "good"
+    assert "dense" in reg.generators
+
+
+def test_plugin_with_unknown_hook_fails_check_pending_by_name():
+    class Misspelt:
+        @hookimpl
+        def spnkit_register_generatorz(self, register):
+            pass
+
+    with pytest.warns(PluginFailureWarning, match="'typo'.*unknown hook"):
+        pm = get_plugin_manager([("typo", Misspelt())], load_entry_points=False)
+    assert "typo" in pm.load_failures and pm.get_plugin("typo") is None
+
+
+def test_entry_point_plugin_failing_on_import_is_isolated(monkeypatch):
+    from importlib import metadata
+
+    bad = metadata.EntryPoint("bad", "no_such_module_xyz.plugin", "spnkit")
+    good = metadata.EntryPoint("builtins", "spnkit.builtins", "spnkit")
+    monkeypatch.setattr(metadata, "entry_points", lambda group: [bad, good])
+    with pytest.warns(PluginFailureWarning, match="'bad'"):
+        reg = make_registry()
+    assert reg.plugins["bad"].status == "failed"
+    assert reg.plugins["bad"].module == "no_such_module_xyz.plugin"
+    assert "dense" in reg.generators
+
+
+def test_plugin_defined_hookspecs_are_added_and_collected():
+    specs = types.SimpleNamespace()
+
+    @hookspec
+    def spnkit_test_register_widgets(register):
+        """Register widgets."""
+
+    specs.spnkit_test_register_widgets = spnkit_test_register_widgets
+
+    class Host:
+        spnkit_hookspecs = specs
+
+    class User:
+        @hookimpl
+        def spnkit_test_register_widgets(self, register):
+            register("w1", 42)
+
+    class Clash:
+        @hookimpl
+        def spnkit_test_register_widgets(self, register):
+            register("w1", 43)
+
+    # User is registered before the host adds the hook: check_pending must still pass.
+    reg = registry(("user", User()), ("host", Host()))
+    got = reg.collect("spnkit_test_register_widgets")
+    assert got["w1"].obj == 42 and got["w1"].plugin == "user"
+    reg2 = registry(("user", User()), ("clash", Clash()), ("host", Host()))
+    with pytest.raises(PluginConflictError, match="'user' and 'clash'"):
+        reg2.collect("spnkit_test_register_widgets")
+    with pytest.raises(PluginError, match="no hook named"):
+        reg.collect("spnkit_nope")
+
+
+def test_default_registry_is_cached_and_resettable():
+    reset_registry()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = get_registry()
+        assert get_registry() is a
+        reset_registry()
+        b = get_registry()
+    assert b is not a and "dense" in b.generators and b.plugins["builtins"].status == "ok"
+
+
+def test_importing_spnkit_loads_no_plugin():
+    code = ("import sys, spnkit, spnkit.plugins, spnkit.dsl; "
+            "assert spnkit.plugins._default_registry is None; "
+            "assert 'spnkit_dgsm.plugin' not in sys.modules; print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.stdout.strip() == "ok", out.stderr
+
+
+def test_config_can_use_a_registry_given_explicitly():
+    reg = registry(("mine", GeneratorPlugin("chain")))
+    cfg = {"variables": {"x": {"count": 3, "states": 2}},
+           "blocks": [{"name": "b", "over": "x", "generator": {"kind": "chain"}}]}
+    net = build(cfg, registry=reg)
+    spnkit.validate(net.root)
+    with pytest.raises(ConfigError, match=r"unknown generator \"chain\"; registered: .*"
+                       r"dense \(builtins\)"):
+        build(cfg, registry=registry())
+
+
+def test_hookimpl_is_exported_from_package_root():
+    from spnkit import hookspecs
+
+    assert spnkit.hookimpl is hookspecs.hookimpl
