@@ -90,9 +90,7 @@ def test_collapse_merges_chains_exactly():
     s = next(n for n in spnkit.topological_order(new) if n.kind == "sum")
     assert sorted(np.round(s.weights, 12).tolist()) == [0.35, 0.65]
     assert all(c.kind != "product" for c in new.children)
-    s0, p0 = naive_joint(root)
-    s1, p1 = naive_joint(new)
-    np.testing.assert_allclose(p1, p0, rtol=1e-12)
+    np.testing.assert_allclose(naive_joint(new)[1], naive_joint(root)[1], rtol=1e-12)
 
 
 def test_shared_children_are_not_merged_by_default():
@@ -101,7 +99,7 @@ def test_shared_children_are_not_merged_by_default():
     root = Product([Sum([shared, x[0]], [0.5, 0.5]), Sum([Indicator(1, 0, 2),
                                                            Indicator(1, 1, 2)])])
     top = Sum([root, Product([shared, Indicator(1, 1, 2)])], [0.5, 0.5])
-    new, rep = collapse(top)
+    _, rep = collapse(top)
     assert rep.merged_sums == 0
     new2, rep2 = collapse(top, merge_shared=True)
     assert rep2.merged_sums == 1
@@ -122,5 +120,5 @@ def test_pruning_the_dgsm_sized_dense_network_stays_valid():
            "blocks": [{"name": "b", "over": "c", "generator": {
                "kind": "dense", "decompositions": 2, "mixtures": 3}}]}
     net = build(cfg, seed=0)
-    new, rep = prune(net.root, 0.3, relative=True)
+    _, rep = prune(net.root, 0.3, relative=True)
     assert rep.edges_removed > 0 and rep.after["nodes"] < rep.before["nodes"]

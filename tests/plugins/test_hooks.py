@@ -1,6 +1,7 @@
 """One test per hook in spnkit/hookspecs.py: a plugin object implements it and it is used."""
 
 import argparse
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -86,7 +87,7 @@ def test_spnkit_register_partitions():
 class CountRows(Task):
     name = "count_rows"
     description = "number of rows"
-    options = {"times": Int(default=1, min=1)}
+    options: ClassVar = {"times": Int(default=1, min=1)}
 
     def run(self, model, data, times=1):
         return {"rows": len(data) * times}

@@ -126,7 +126,7 @@ def test_importing_spnkit_loads_no_plugin():
     code = ("import sys, spnkit, spnkit.plugins, spnkit.dsl; "
             "assert spnkit.plugins._default_registry is None; "
             "assert 'spnkit_dgsm.plugin' not in sys.modules; print('ok')")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+    out = subprocess.run(check=False, args=[sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert out.stdout.strip() == "ok", out.stderr
 

@@ -31,10 +31,10 @@ def binomial_plugin():
         base = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "-e", str(PKG)]
         # Without build isolation first (offline, uses the environment's setuptools);
         # fall back to pip's isolated build when that setuptools cannot build editables.
-        out = subprocess.run(base[:5] + ["--no-build-isolation"] + base[5:],
+        out = subprocess.run(check=False, args=base[:5] + ["--no-build-isolation"] + base[5:],
                              capture_output=True, text=True, timeout=300)
         if out.returncode != 0:
-            out = subprocess.run(base, capture_output=True, text=True, timeout=600)
+            out = subprocess.run(check=False, args=base, capture_output=True, text=True, timeout=600)
         if out.returncode != 0:
             pytest.fail(f"could not install {PKG}:\n{out.stdout}\n{out.stderr}")
     return PKG
@@ -83,7 +83,7 @@ SCRIPT = textwrap.dedent("""
 def test_installed_plugin_adds_a_leaf_kind_usable_from_a_config_file(binomial_plugin, tmp_path):
     cfg = tmp_path / "counts.toml"
     cfg.write_text(CONFIG)
-    out = subprocess.run([sys.executable, "-c", SCRIPT, str(cfg)], capture_output=True,
+    out = subprocess.run(check=False, args=[sys.executable, "-c", SCRIPT, str(cfg)], capture_output=True,
                          text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout.strip().splitlines()[-1])
@@ -96,7 +96,7 @@ def test_installed_plugin_adds_a_leaf_kind_usable_from_a_config_file(binomial_pl
 
 def test_spnkit_plugins_command_lists_the_installed_plugin(binomial_plugin):
     code = "from spnkit.cli_plugins import main; raise SystemExit(main(['plugins', '--json']))"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+    out = subprocess.run(check=False, args=[sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300)
     assert out.returncode == 0, out.stderr
     plugins = {p["name"]: p for p in json.loads(out.stdout)}

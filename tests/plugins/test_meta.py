@@ -1,0 +1,69 @@
+"""Meta-tests: every hook is documented and tested; every built-in option is documented."""
+
+import inspect
+import re
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import spnkit.builtins
+from spnkit import hookspecs
+from spnkit.dsl import build
+from spnkit.plugins import make_registry
+
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs"
+
+
+def hook_names():
+    return sorted(name for name, fn in inspect.getmembers(hookspecs, inspect.isfunction)
+                  if name.startswith("spnkit_") and hasattr(fn, "spnkit_spec"))
+
+
+def test_there_are_hooks_for_the_required_extension_points():
+    assert hook_names() == [
+        "spnkit_register_cli_commands", "spnkit_register_generators",
+        "spnkit_register_leaf_kinds", "spnkit_register_partitions", "spnkit_register_tasks"]
+
+
+@pytest.mark.parametrize("hook", hook_names())
+def test_every_hook_has_a_docstring_and_a_section_in_the_plugin_docs(hook):
+    assert getattr(hookspecs, hook).__doc__.strip()
+    text = (DOCS / "plugins.md").read_text()
+    assert re.search(rf"^### `{hook}\(register\)`$", text, re.M), hook
+
+
+@pytest.mark.parametrize("hook", hook_names())
+def test_every_hook_has_a_test(hook):
+    tests = "".join(p.read_text() for p in (ROOT / "tests" / "plugins").glob("test_*.py"))
+    assert f"def test_{hook}(" in tests, hook
+
+
+def builtin_registry():
+    import spnkit_dgsm.plugin
+
+    return make_registry([("builtins", spnkit.builtins), ("dgsm", spnkit_dgsm.plugin)],
+                         load_entry_points=False)
+
+
+def test_every_builtin_kind_and_option_is_in_the_dsl_reference():
+    text = (DOCS / "dsl.md").read_text()
+    reg = builtin_registry()
+    for table in (reg.leaf_kinds, reg.generators, reg.partitions):
+        for name, entry in table.items():
+            assert f"`{name}`" in text, name
+            for key in entry.options:
+                assert f"`{key}`" in text, f"{name}.{key}"
+
+
+def test_toml_examples_in_the_docs_build():
+    reg = builtin_registry()
+    n = 0
+    for doc in ("dsl.md", "config_tutorial.md"):
+        for block in re.findall(r"```toml\n(.*?)```", (DOCS / doc).read_text(), re.S):
+            cfg = tomllib.loads(block)
+            if "variables" in cfg and "blocks" in cfg:
+                spnkit.validate(build(cfg, seed=0, registry=reg).root)
+                n += 1
+    assert n >= 1
