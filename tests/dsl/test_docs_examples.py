@@ -12,7 +12,7 @@ import pytest
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 BLOCKS = [(doc, i, code) for doc in ("dsl.md", "config_tutorial.md", "plugins.md")
           for i, code in enumerate(re.findall(r"```python\n(.*?)```",
-                                              (DOCS / doc).read_text(), re.S))]
+                                              (DOCS / doc).read_text(), re.DOTALL))]
 
 
 @pytest.mark.parametrize("doc,i,code", BLOCKS, ids=[f"{d}[{i}]" for d, i, _ in BLOCKS])

@@ -2,10 +2,10 @@
 
 import inspect
 import re
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 import spnkit.builtins
 from spnkit import hookspecs
@@ -31,7 +31,7 @@ def test_there_are_hooks_for_the_required_extension_points():
 def test_every_hook_has_a_docstring_and_a_section_in_the_plugin_docs(hook):
     assert getattr(hookspecs, hook).__doc__.strip()
     text = (DOCS / "plugins.md").read_text()
-    assert re.search(rf"^### `{hook}\(register\)`$", text, re.M), hook
+    assert re.search(rf"^### `{hook}\(register\)`$", text, re.MULTILINE), hook
 
 
 @pytest.mark.parametrize("hook", hook_names())
@@ -61,7 +61,7 @@ def test_toml_examples_in_the_docs_build():
     reg = builtin_registry()
     n = 0
     for doc in ("dsl.md", "config_tutorial.md"):
-        for block in re.findall(r"```toml\n(.*?)```", (DOCS / doc).read_text(), re.S):
+        for block in re.findall(r"```toml\n(.*?)```", (DOCS / doc).read_text(), re.DOTALL):
             cfg = tomllib.loads(block)
             if "variables" in cfg and "blocks" in cfg:
                 spnkit.validate(build(cfg, seed=0, registry=reg).root)
