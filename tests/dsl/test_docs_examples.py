@@ -19,4 +19,4 @@ BLOCKS = [(doc, i, code) for doc in ("dsl.md", "config_tutorial.md", "plugins.md
 def test_doc_block_runs(doc, i, code, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        exec(compile(code, f"{doc}[{i}]", "exec"), {"__name__": f"docs_{i}"})
+        exec(compile(code, f"{doc}[{i}]", "exec"), {"__name__": f"docs_{i}"})  # noqa: S102
