@@ -46,8 +46,8 @@ DEFAULT_OPTIONS: dict = {
     "scan_turn_step": 12.0,  # degrees of rotation between scans when turning on the spot
     "laser_beams": 181,
     "laser_fov": 180.0,
-    "laser_max_range": 8.0,
-    "range_noise": 0.015,  # metres (standard deviation), plus 0.5% of the range
+    "laser_max_range": 7.0,
+    "range_noise": 0.01,  # metres (standard deviation), plus 0.3% of the range
     "drop_rate": 0.03,  # fraction of dropped beams
     "spurious_rate": 0.004,  # fraction of beams with a short spurious echo
     "pose_noise_xy": 0.01,  # metres, pose error used when integrating
@@ -815,7 +815,7 @@ def _simulate_floor(index: int, categories: list[str], rng: np.random.Generator,
             since_scan = 0.0
             rng_ = cast_rays(truth, (x, y, th), beams, max_r)
             noisy = rng_ + rng.normal(0, opts["range_noise"], beams.shape) + \
-                rng.normal(0, 0.005, beams.shape) * np.minimum(rng_, max_r)
+                rng.normal(0, 0.003, beams.shape) * np.minimum(rng_, max_r)
             noisy[~np.isfinite(rng_)] = max_r
             spurious = rng.random(beams.shape) < opts["spurious_rate"]
             noisy[spurious] = rng.uniform(0.3, 1.0, int(spurious.sum())) * np.minimum(
@@ -891,6 +891,8 @@ def simulate_building(floors: int = 4, seed: int = 0, progress: bool = False,
         floor = _simulate_floor(k, cats, rng, opts, bar.update if bar else None)
         result.append(_rotate_floor(floor, int(turns[k])))
     if bar is not None:
+        bar.total = bar.n
+        bar.refresh()
         bar.close()
     parts = []
     for f in result:

@@ -159,15 +159,22 @@ def default_cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "spnkit_dgsm"
 
 
-def default_dataset(cache_dir=None, **sim_options) -> Dataset:
+QUICK_OPTIONS = {"place_step": 0.6, "door_place_step": 0.4, "small_offices": (2, 3),
+                 "large_offices": (2, 3)}
+
+
+def default_dataset(cache_dir=None, quick: bool = False, progress: bool = False,
+                    **sim_options) -> Dataset:
     """The default simulated dataset (4 floors, seed 0 unless overridden), cached on disk.
 
-    The cache key covers the generator version and every option, so changing
-    either makes a new file.
+    ``quick=True`` gives a smaller set (sparser places, fewer offices) for fast
+    runs. The cache key covers the generator version and every option, so
+    changing either makes a new file.
     """
     from .simulate import DEFAULT_OPTIONS, GENERATOR_VERSION, simulate
 
-    opts = {"floors": 4, "seed": 0, **DEFAULT_OPTIONS, **sim_options}
+    opts = {"floors": 4, "seed": 0, **DEFAULT_OPTIONS, **(QUICK_OPTIONS if quick else {}),
+            **sim_options}
     key_src = json.dumps({"version": GENERATOR_VERSION, **opts}, sort_keys=True, default=list)
     key = hashlib.sha256(key_src.encode()).hexdigest()[:16]
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
@@ -178,7 +185,6 @@ def default_dataset(cache_dir=None, **sim_options) -> Dataset:
         except ValueError:
             pass  # unreadable cache file: regenerate
     floors, seed = opts.pop("floors"), opts.pop("seed")
-    ds = simulate(floors=floors, seed=seed, **{k: v for k, v in opts.items()
-                                               if k in DEFAULT_OPTIONS})
+    ds = simulate(floors=floors, seed=seed, progress=progress, **opts)
     ds.save(path)
     return ds
