@@ -174,3 +174,38 @@ def test_explicit_block_over_variables_by_name():
     for k, v in expected.items():
         assert table[k] == pytest.approx(v)
     assert len(table) == 4
+
+
+def test_list_form_variables_and_over_lists():
+    cfg = {"variables": [{"name": "a", "count": 2, "states": 2},
+                         {"name": "b", "count": 1, "leaf": "categorical", "states": 3}],
+           "blocks": [{"name": "nb", "over": ["b", "a"],
+                       "generator": {"kind": "naive_bayes", "components": 2}}]}
+    net = build(cfg, seed=0)
+    assert [v.name for v in net.variables] == ["a[0]", "a[1]", "b"]
+    assert net.num_states == [2, 2, 3]
+    _, probs = naive_joint(net.root)
+    assert len(probs) == 12 and probs.sum() == pytest.approx(1.0)
+
+
+def test_explicit_block_over_block_outputs():
+    cfg = {
+        "variables": {"x": {"count": 2, "states": 2}},
+        "blocks": [
+            {"name": "leaves", "over": "x", "partition": {"kind": "contiguous", "size": 1},
+             "generator": {"kind": "dense", "top_sums": 2, "input_dist": "raw"}},
+            {"name": "hand", "over": "leaves", "generator": {"kind": "explicit", "nodes": [
+                {"name": "p", "kind": "product", "children": ["inputs[0][0]", "inputs[1][1]"]},
+                {"name": "q", "kind": "product", "children": ["inputs[0][1]", "inputs[1][0]"]},
+                {"name": "s", "kind": "sum", "children": ["p", "q"], "weights": [1, 3]},
+            ]}},
+        ],
+    }
+    net = build(cfg, seed=0)
+    assert net.root.name == "s" and np.allclose(net.root.weights, [0.25, 0.75])
+    _, probs = naive_joint(net.root)
+    assert probs.sum() == pytest.approx(1.0)
+    cfg["blocks"][1]["generator"]["nodes"][0]["children"][1] = "inputs[5][0]"
+    with pytest.raises(spnkit.ConfigError, match=r"^blocks\[1\]\.generator\.nodes\[0\]\."
+                       r'children\[1\]: "inputs\[5\]\[0\]" is out of range'):
+        build(cfg)

@@ -140,3 +140,16 @@ def test_spnkit_register_cli_commands(capsys):
     args = parser.parse_args(["hello", "--name", "plugin"])
     assert args.func(args) == 0
     assert capsys.readouterr().out == "hello plugin\n"
+
+
+def test_builtin_complete_and_sample_tasks():
+    reg = registry()
+    cfg = {"variables": {"v": {"count": 3, "states": 2}},
+           "blocks": [{"name": "b", "over": "v", "generator": "dense"}]}
+    net = spnkit.compile(build(cfg).root)
+    X = np.array([[0, -1, 1], [-1, -1, -1]])
+    done = reg.tasks["complete"](net, X)["completed"]
+    assert done.shape == (2, 3) and (done >= 0).all() and done[0, 0] == 0 and done[0, 2] == 1
+    a = reg.tasks["sample"](net, None, n=4, seed=1)["samples"]
+    b = reg.tasks["sample"](net, None, n=4, seed=1)["samples"]
+    assert np.array_equal(a, b) and a.shape == (4, 3)
