@@ -168,11 +168,14 @@ def get_plugin_manager(
             metadata.entry_points(group=ENTRY_POINT_GROUP),
             key=lambda ep: (ep.name != BUILTINS_NAME, ep.name),
         )
-        seen: set[str] = set()
+        seen: dict[str, str] = {}
         for ep in eps:
-            if ep.name in seen:  # the same distribution visible twice on sys.path
-                continue
-            seen.add(ep.name)
+            if ep.name in seen:
+                if seen[ep.name] != ep.value:  # two packages chose the same plugin name
+                    pm.fail(f"{ep.name} ({ep.value})", f"entry point name {ep.name!r} is used by both "
+                            f"{seen[ep.name]!r} and {ep.value!r}; only the first is loaded")
+                continue  # else: the same distribution visible twice on sys.path
+            seen[ep.name] = ep.value
             try:
                 module = ep.load()
             except Exception as exc:  # noqa: BLE001 - report any import failure by name

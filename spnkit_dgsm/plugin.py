@@ -18,6 +18,7 @@ The DGSM network itself is ``configs/dgsm.toml`` (see :func:`dgsm_config_path`).
 
 from __future__ import annotations
 
+import copy
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -69,8 +70,7 @@ def polar_views(n: int, options: dict[str, Any], rng: np.random.Generator) -> li
 def _with_defaults(defaults: dict[str, Any]) -> dict[str, Any]:
     opts = {}
     for key, opt in DENSE_OPTIONS.items():
-        o = type(opt).__new__(type(opt))
-        o.__dict__.update(opt.__dict__)
+        o = copy.copy(opt)
         if key in defaults:
             o.default = defaults[key]
         opts[key] = o

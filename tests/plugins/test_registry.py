@@ -146,3 +146,17 @@ def test_hookimpl_is_exported_from_package_root():
     from spnkit import hookspecs
 
     assert spnkit.hookimpl is hookspecs.hookimpl
+
+
+def test_two_packages_with_the_same_plugin_name_are_reported(monkeypatch):
+    from importlib import metadata
+
+    eps = [metadata.EntryPoint("builtins", "spnkit.builtins", "spnkit"),
+           metadata.EntryPoint("dup", "spnkit_dgsm.plugin", "spnkit"),
+           metadata.EntryPoint("dup", "other_pkg.plugin", "spnkit")]
+    monkeypatch.setattr(metadata, "entry_points", lambda group: eps)
+    with pytest.warns(PluginFailureWarning, match="used by both 'spnkit_dgsm.plugin' and "
+                      "'other_pkg.plugin'"):
+        reg = make_registry()
+    assert reg.plugins["dup"].status == "ok" and "polar_views" in reg.partitions
+    assert reg.plugins["dup (other_pkg.plugin)"].status == "failed"
