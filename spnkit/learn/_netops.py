@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from . import _kernels
+
 __all__ = [
     "check_data",
     "edge_ptr",
@@ -58,6 +60,10 @@ def set_weights(net: Any, w: np.ndarray) -> None:
 
 def soft_counts(net: Any, X: np.ndarray, learn_leaves: bool):
     """(expected edge counts summed over rows, total log-likelihood, leaf stats)."""
+    if _kernels.supported(net):
+        counts, ll, resp = _kernels.expected_counts(net, X, learn_leaves and _has_leaves(net))
+        leaf = _stats_from_resp(net, X, resp) if resp is not None else {}
+        return counts, float(np.sum(ll)), leaf
     counts, ll = net.expected_counts(X)
     leaf = _leaf_stats(net, X, soft=True) if learn_leaves else {}
     return counts, ll, leaf
@@ -65,11 +71,32 @@ def soft_counts(net: Any, X: np.ndarray, learn_leaves: bool):
 
 def hard_counts(net: Any, X: np.ndarray, upward: str, weighted: bool, learn_leaves: bool):
     """(hard edge counts, total log-likelihood, leaf stats) of one hard E step."""
-    counts, log_sum = net.mpe_counts(X, upward=upward, weighted=weighted)
+    if _kernels.supported(net):
+        want = learn_leaves and _has_leaves(net)
+        counts, val, resp = _kernels.hard_counts(net, X, upward, weighted, want)
+        log_sum = float(np.sum(val))
+        leaf = _stats_from_resp(net, X, resp) if resp is not None else {}
+    else:
+        counts, log_sum = net.mpe_counts(X, upward=upward, weighted=weighted)
+        leaf = (_leaf_stats(net, X, soft=False, upward=upward, weighted=weighted)
+                if learn_leaves else {})
     ll = log_sum if upward == "sum" else float(np.sum(net.log_likelihood(X)))
-    leaf = (_leaf_stats(net, X, soft=False, upward=upward, weighted=weighted)
-            if learn_leaves else {})
     return counts, float(ll), leaf
+
+
+def _has_leaves(net: Any) -> bool:
+    return bool(getattr(net, "leaf_types", None))
+
+
+def _stats_from_resp(net: Any, X: np.ndarray, resp: np.ndarray) -> dict[str, np.ndarray]:
+    """Leaf sufficient statistics from per-leaf responsibilities (columns = leaf_col)."""
+    out = {}
+    for kind, t in net.leaf_types.items():
+        cols = net.leaf_col[t["nodes"]]
+        st = t["cls"].suff_stats(X[:, t["vars"]], resp[:, cols], t["params"])
+        for k, v in st.items():
+            out[f"{kind}:{k}"] = np.asarray(v)
+    return out
 
 
 def _leaf_stats(net: Any, X: np.ndarray, **kw: Any) -> dict[str, np.ndarray]:
