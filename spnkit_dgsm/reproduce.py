@@ -63,7 +63,7 @@ def reproduce(
 
     t0 = time.perf_counter()
     if data is None:
-        dataset = default_dataset(cache_dir=cache_dir, **({"quick": True} if quick else {}))
+        dataset = default_dataset(cache_dir=cache_dir, quick=quick, progress=progress)
         source = "simulated office building (embedded default data)"
     else:
         dataset = _load_real_floors(Path(data), Path(label_map) if label_map else None)
