@@ -146,7 +146,7 @@ def plot_sample(dataset, index: int, title: str | None = None):
     ax4.plot(np.append(ang, ang[0]), np.append(scan, scan[0]), lw=0.8)
     ax4.set_title("virtual 360 scan", fontsize=9)
     ax4.set_yticklabels([])
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.03, right=0.98, bottom=0.15, top=0.82, wspace=0.3)
     return fig
 
 
@@ -154,6 +154,6 @@ def save_figure(fig, path) -> Path:
     """Save and close a figure (PNG), creating the directory."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
