@@ -262,6 +262,8 @@ def run_completion_baselines(
     methods: Sequence[str] | None = None,
     registry: Any = None,
     max_test: int | None = None,
+    include_slow: bool = False,
+    method_options: dict[str, dict[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every registered completion baseline and score it on ``test_ds``.
 
@@ -272,8 +274,11 @@ def run_completion_baselines(
       (default :func:`make_edge_square_masks` with ``seed``).
 
     ``methods`` restricts to these registered names (default: all registered, i.e.
-    the built-ins plus installed plugins). ``max_test`` (default: all, 200 when
-    ``quick``) limits the test samples for slow methods flagged ``slow=True``.
+    the built-ins plus installed plugins, without those flagged ``slow=True`` unless
+    ``include_slow``; naming a slow method in ``methods`` runs it). ``max_test``
+    (default: all, 200 when ``quick``) limits the test samples of slow methods.
+    ``method_options`` maps a method name to extra keywords for its factory (e.g.
+    ``{"dcgan": {"width": 16, "epochs": 15}}``).
     ``quick`` is also passed to each factory that accepts it. ``registry``: a
     :class:`spnkit.plugins.Registry` to take the baselines from (default: installed plugins).
 
@@ -289,7 +294,10 @@ def run_completion_baselines(
     if masks.shape != polar.shape:
         raise ValueError(f"masks {masks.shape} must match test_ds.polar {polar.shape}")
     table = completion_baselines(registry)
-    names = list(table) if methods is None else list(methods)
+    if methods is None:
+        names = [n for n, e in table.items() if include_slow or not e.slow]
+    else:
+        names = list(methods)
     missing = [n for n in names if n not in table]
     if missing:
         raise ValueError(f"unknown completion baselines {missing}; registered: {sorted(table)}")
@@ -313,7 +321,8 @@ def run_completion_baselines(
                 if limit is not None and len(truth) > limit:
                     keep = np.sort(np.random.default_rng(seed).choice(len(truth), limit, False))
                     truth, m = truth[keep], m[keep]
-            model = entry.create(seed=seed, quick=quick)
+            extra = dict((method_options or {}).get(name, {}))
+            model = entry.create(seed=seed, quick=quick, **extra)
             t0 = time.perf_counter()
             model.fit(_grids(train_ds, rep))
             fit_s = time.perf_counter() - t0

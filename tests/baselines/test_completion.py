@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -113,3 +114,57 @@ def test_run_completion_baselines_rows(toy):
         run_completion_baselines(train, test, masks[:3])
     with pytest.raises(ValueError, match="unknown completion baselines"):
         run_completion_baselines(train, test, masks, methods=["nope"])
+
+
+class _ConstantCompleter:
+    """Fills every masked cell with one value; records the options it was built with."""
+
+    built: ClassVar[list[dict]] = []
+
+    def __init__(self, value: int = 1, seed: int = 0) -> None:
+        self.value = value
+        _ConstantCompleter.built.append({"value": value, "seed": seed})
+
+    def fit(self, grids):
+        return self
+
+    def complete(self, grids):
+        return np.where(grids == -1, self.value, grids).astype(np.int8)
+
+
+class _ThirdPartyPlugin:
+    from spnkit.hookspecs import hookimpl
+
+    @staticmethod
+    @hookimpl
+    def spnkit_dgsm_register_completion_baselines(register):
+        from spnkit_dgsm.baselines import CompletionBaseline
+
+        register("constant", CompletionBaseline(_ConstantCompleter, ("polar",), "test", slow=True))
+
+
+def test_third_party_baseline_through_the_hook_slow_skipped_by_default(toy):
+    from spnkit.plugins import make_registry
+    from spnkit_dgsm.baselines import plugin as builtin
+
+    registry = make_registry(
+        [("dgsm_baselines", builtin), ("third", _ThirdPartyPlugin())], load_entry_points=False
+    )
+    assert completion_baselines(registry)["constant"].plugin == "third"
+    train, test = toy.subset(toy.floor != 3), toy.subset(toy.floor == 3)
+    masks = make_view_masks(len(test), seed=0)
+    rows = run_completion_baselines(train, test, masks, registry=registry)
+    assert "constant (polar)" not in {r["method"] for r in rows}
+    _ConstantCompleter.built.clear()
+    rows = run_completion_baselines(
+        train,
+        test,
+        masks,
+        seed=7,
+        registry=registry,
+        include_slow=True,
+        method_options={"constant": {"value": 2}},
+    )
+    row = {r["method"]: r for r in rows}["constant (polar)"]
+    assert _ConstantCompleter.built == [{"value": 2, "seed": 7}]
+    assert row["accuracy"] == pytest.approx(np.mean(test.polar[masks] == 2))
