@@ -212,4 +212,8 @@ class SPNEstimator(DensityMixin, BaseEstimator):
         return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
 
     def __sklearn_clone__(self) -> SPNEstimator:
-        return type(self)(**copy.deepcopy(self.get_params(deep=False)))
+        # the structure is shared: IR nodes are immutable and a compiled network is
+        # copied by fit, so a clone can never change it
+        params = self.get_params(deep=False)
+        structure = params.pop("structure")
+        return type(self)(structure=structure, **copy.deepcopy(params))
