@@ -32,6 +32,11 @@ def njit_serial(fn):
     return numba.njit(**SERIAL_OPTS)(fn)
 
 
+def njit_inline(fn):
+    """A helper inlined into its callers at numba IR level (no call / refcount cost)."""
+    return numba.njit(inline="always", **SERIAL_OPTS)(fn)
+
+
 def num_threads() -> int:
     """Number of threads the parallel kernels use."""
     return numba.get_num_threads()

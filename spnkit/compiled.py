@@ -221,6 +221,19 @@ class CompiledSPN:
         sptr[1:] = np.cumsum(deg[self.sum_nodes])
         self.sum_edge_ptr = sptr
         self._egrp = node_grp[child_idx].astype(np.int32) if child_idx.size else child_idx
+        self._gdense, self._dense_k = self._dense_groups()
+        # products whose parents are all sums are computed on the fly by those sums
+        parent_is_prod = np.zeros(N, dtype=bool)
+        prod_edges = ~edge_is_sum
+        parent_is_prod[child_idx[prod_edges]] = True
+        virt = (kind == KIND_PRODUCT) & ~parent_is_prod
+        if N:
+            virt[N - 1] = False
+        # compact rows of the scaled buffer: only stored (non-virtual) nodes get one
+        mrow = np.full(N, -1, dtype=np.int32)
+        mrow[~virt] = np.arange(int((~virt).sum()), dtype=np.int32)
+        self._mrow = mrow
+        self._num_rows = int((~virt).sum())
         # variables
         vkinds: dict[int, int] = {}
         vstates: dict[int, int] = {}
@@ -253,6 +266,25 @@ class CompiledSPN:
         self._ws: dict[tuple, Any] = {}
         self._set_sum_weights(sum_weights)
         self.depth = self._compute_depth()
+
+    def _dense_groups(self) -> tuple[np.ndarray, int]:
+        """Flag sum groups whose members all share one child list (matrix blocks)."""
+        G = self.num_groups
+        dense = np.zeros(G, dtype=np.int8)
+        kmax = 1
+        ptr, ch = self.child_ptr, self.child_idx
+        for g in np.flatnonzero(self.group_kind == 2):
+            if self._gin_ptr[g + 1] - self._gin_ptr[g] != 1:
+                continue
+            n0, n1 = int(self.group_ptr[g]), int(self.group_ptr[g + 1])
+            deg = ptr[n0 + 1] - ptr[n0]
+            if n1 - n0 < 2 or np.any(np.diff(ptr[n0:n1 + 1]) != deg):
+                continue
+            blk = ch[ptr[n0]:ptr[n1]].reshape(n1 - n0, deg)
+            if np.all(blk == blk[0]):
+                dense[g] = 1
+                kmax = max(kmax, n1 - n0)
+        return dense, kmax
 
     def _compute_depth(self) -> int:
         N = self.kind.shape[0]
@@ -499,13 +531,15 @@ class CompiledSPN:
 
     def _scaled_ws(self, T: int, B: int):
         N, G, nv = self.num_nodes, self.num_groups, max(self.num_vars, 1)
-        return (self._workspace("M", (T, N, B), np.float32),
-                self._workspace("SC", (T, G, B), np.float64),
+        return (self._workspace("M", (T, self._num_rows, B), np.float32),
+                self._workspace("SC", (T, G, B), np.int64),
                 self._workspace("FAC", (T, G, B), np.float32),
                 self._workspace("XT", (T, nv, B), np.float64),
-                self._workspace("VEC", (T, 3, B), np.float32),
-                self._workspace("V64", (T, 1, B), np.float64),
-                self._workspace("I", (T, 2, B), np.int32))
+                self._workspace("W32", (T, 4, B), np.float32),
+                self._workspace("W64", (T, 1, B), np.int64),
+                self._workspace("WI", (T, 3, B), np.int32),
+                self._workspace("A", (T, 2, self._dense_k, B), np.float32),
+                self._workspace("AI", (T, self._dense_k, B), np.int32))
 
     def _log_ws(self, T: int, B: int, name: str = "V") -> np.ndarray:
         return self._workspace(name, (T, self.num_nodes, B), np.float64)
@@ -526,9 +560,10 @@ class CompiledSPN:
                 T, B = self._threads_and_chunk(Xc.shape[0], SCALED_CHUNK)
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
                 scaled_ll_kernel(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
-                                 self._gin, self.child_ptr, self.child_idx, self._wlin,
-                                 self._egrp, self.leaf_var, self.leaf_state, self.leaf_col,
-                                 self._sum_pos, self.node_grp, maxmode, *self._scaled_ws(T, B),
+                                 self._gin, self._gdense, self.child_ptr, self.child_idx,
+                                 self._wlin, self._egrp, self._mrow, self.leaf_var,
+                                 self.leaf_state, self.leaf_col, self._sum_pos, self.node_grp,
+                                 maxmode, *self._scaled_ws(T, B),
                                  o, flag)
                 redo = np.flatnonzero(flag)
                 if redo.size:
@@ -578,15 +613,17 @@ class CompiledSPN:
             V = np.zeros((1, 1, 1))
         else:
             ws = tuple(np.zeros((T,) + (1,) * k, dtype=d) for k, d in
-                       [(2, np.float32), (2, np.float64), (2, np.float32), (2, np.float64),
-                        (2, np.float32), (2, np.float64), (2, np.int32)])
+                       [(2, np.float32), (2, np.int64), (2, np.float32), (2, np.float64),
+                        (2, np.float32), (2, np.int64), (2, np.int32), (3, np.float32),
+                        (2, np.int32)])
             V = self._log_ws(T, B)
         arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
         stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
         mpe_kernel(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
                    self.leaf_state, self.leaf_col, self._sum_pos, self._sedge, self.group_kind,
-                   self.group_ptr, self._gin_ptr, self._gin, self._egrp, self.node_grp, V, *ws,
+                   self.group_ptr, self._gin_ptr, self._gin, self._gdense, self._egrp,
+                   self._mrow, self.node_grp, V, *ws,
                    arg, stack, out, leaf_of, val, flag, counts)
         counts = counts.sum(axis=0)[: self._weights.size]
         redo = np.flatnonzero(flag)

@@ -5,14 +5,12 @@ reached product). Works with either upward path (``method`` 0 = scaled float32,
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import prange
 
 from .._numba_config import njit_parallel, njit_serial
 from .logspace import log_up_chunk
-from .scaled import scaled_up_chunk
+from .scaled import root_log, scaled_up_chunk
 
 
 @njit_serial
@@ -46,8 +44,8 @@ def select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum
 @njit_parallel
 def mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,
                leaf_var, leaf_state, leaf_col, sum_pos, sedge, gkind, gstart, gin_ptr, gin,
-               egrp, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_VEC, WS_V64, WS_I, WS_ARG,
-               WS_stack, out, leaf_of, val, out_flag, counts):
+               gdense, egrp, mrow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
+               WS_WI, WS_A, WS_AI, WS_ARG, WS_stack, out, leaf_of, val, out_flag, counts):
     """Upward (max or sum) pass with argmax recording, then downward selection per row.
 
     ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
@@ -65,18 +63,11 @@ def mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, lo
             r0 = ci * B
             nb = min(B, n - r0)
             if method == 0:
-                M = WS_M[t]
-                SC = WS_SC[t]
-                vec = WS_VEC[t]
-                flag = WS_I[t, 1]
-                scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, egrp,
-                                leaf_var, leaf_state, leaf_col, sum_pos, maxmode, True, weighted,
-                                M, SC, WS_FAC[t], WS_XT[t], vec[0], vec[1], WS_I[t, 0], vec[2],
-                                WS_V64[t, 0], flag, arg)
-                for b in range(nb):
-                    m = M[root, b]
-                    val[r0 + b] = (math.log(m) + SC[groot, b]) if m > 0.0 else -np.inf
-                    out_flag[r0 + b] = flag[b]
+                scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
+                                wlin, egrp, mrow, leaf_var, leaf_state, leaf_col, sum_pos,
+                                maxmode, True, weighted, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t],
+                                WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_AI[t], arg)
+                root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, val, WS_WI[t, 1], out_flag)
             else:
                 V = WS_V[t]
                 log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,

@@ -1,24 +1,29 @@
 """Fast upward pass: scaled linear-domain float32 arithmetic (the default path).
 
-Every node value is ``m[node, b] * exp(s[group(node), b])``: ``m`` is a float32 in
-[0, 1] and ``s`` a float64 log-scale per sample shared by a *scale group* of nodes
-chosen at compile time:
+Every node value is ``m[node, b] * 2**s[group(node), b]``: ``m`` is a float32 in
+[0, 1] and ``s`` an integer (int64) power-of-two scale per sample shared by a
+*scale group* of nodes chosen at compile time:
 
 - group 0: indicators (scale 0, m in {0, 1});
-- one group per variable for generic leaves (scale = max log value of its leaves);
+- one group per variable for other leaves (scale = ceil(max log2 value of its leaves));
 - products with the same multiset of child groups share a group whose scale is the
-  sum of the child groups' scales (no transcendental);
+  sum of the child groups' scales;
 - sums with the same scope and the same set of child groups share a group; each is
-  computed as ``sum_c w_c m_c exp(s_g(c) - s*)`` (one exp per distinct child group
-  per sample, none per edge), then the group is renormalised by its per-sample
-  maximum M (one log per group per sample): ``s = s* + log M``.
+  computed as ``sum_c w_c m_c 2**(s_g(c) - s*)`` (the factor is exact and built from
+  exponent bits, so no exp per edge), then the group is renormalised by the power of
+  two just above its per-sample maximum (exponent bits again: no log, exact).
 
-So a sum edge costs one fused multiply-add over a contiguous batch row, and the
-network needs about one exp and one log per *group* per sample (a few thousand on
-the DGSM network instead of 55k). A sample whose group maximum falls below
-``FLAG_BELOW`` (possible float32 underflow, or an exact zero) is flagged; the caller
-recomputes flagged rows with the float64 log-space path, so results are exact to
-float32 rounding and zero-probability rows give -inf exactly.
+A sum edge costs one fused multiply-add over a contiguous batch row. Sums whose
+members share one child list (dense blocks, as the DGSM generator makes) load each
+child row once for all members. Products whose parents are all sums are never
+stored: the sums compute them on the fly from their children's rows (in cache),
+which removes most of the memory traffic. No transcendental is evaluated per node
+or edge; one log per sample gives the root's log value.
+
+A sample whose group maximum falls below 2**-100 (possible float32 underflow, or an
+exact zero) is flagged; the caller recomputes flagged rows with the float64
+log-space path, so results are exact to float32 rounding and zero-probability rows
+give -inf exactly.
 
 Group kinds: 0 indicator/unit, 1 leaf-variable, 2 sum, 3 product.
 """
@@ -37,16 +42,34 @@ GROUP_LEAF = 1
 GROUP_SUM = 2
 GROUP_PRODUCT = 3
 
-FLAG_BELOW = 1e-30
+#: integer scale standing for log 0
+SCALE_ZERO = -(1 << 60)
+#: biased float32 exponent below which a sample is flagged (2**-100)
+FLAG_EXPONENT = 27
+LN2 = math.log(2.0)
 
 
 @njit_serial
-def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, egrp, leaf_var,
-                    leaf_state, leaf_col, sum_pos, maxmode, rec, weighted, M, SC, FAC, XT,
-                    acc, best, am, gmax, sstar, flag, arg):
-    """Upward pass of rows r0..r0+nb; returns nothing, fills M, SC (and ``arg``)."""
+def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wlin, egrp,
+                    mrow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, rec, weighted,
+                    M, SC, FAC, XT, W32, W64, WI, A, AI, arg):
+    """Upward pass of rows r0..r0+nb: fills ``M``, ``SC``, flags in ``WI[1]`` (and ``arg``).
+
+    Workspace rows: W32 = (acc, best, gmax, product scratch); W64[0] = s*;
+    WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
+    AI = block argmax.
+    """
     G = gkind.shape[0]
     nv = XT.shape[0]
+    gmax = W32[2]
+    prow = W32[3]
+    sstar = W64[0]
+    flag = WI[1]
+    gbits = gmax.view(np.int32)
+    fbits = WI[2]
+    ffac = fbits.view(np.float32)
+    A0 = A[0]
+    A1 = A[1]
     for v in range(nv):
         for b in range(nb):
             XT[v, b] = X[r0 + b, v]
@@ -58,13 +81,14 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, e
         n1 = gstart[g + 1]
         if gk == 0:
             for b in range(nb):
-                SC[g, b] = 0.0
+                SC[g, b] = 0
             for n in range(n0, n1):
                 var = leaf_var[n]
                 st = np.float64(leaf_state[n])
+                rn = mrow[n]
                 for b in range(nb):
                     x = XT[var, b]
-                    M[n, b] = np.float32(1.0) if (x < 0.0 or x == st) else np.float32(0.0)
+                    M[rn, b] = np.float32(1.0) if (x < 0.0 or x == st) else np.float32(0.0)
         elif gk == 1:
             for b in range(nb):
                 s = -np.inf
@@ -72,47 +96,44 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, e
                     lp = LP[r0 + b, leaf_col[n]]
                     s = max(s, lp)
                 if s == -np.inf:
-                    SC[g, b] = -np.inf
+                    SC[g, b] = SCALE_ZERO
                     for n in range(n0, n1):
-                        M[n, b] = 0.0
+                        M[mrow[n], b] = 0.0
                 else:
-                    SC[g, b] = s
+                    si = math.ceil(s / LN2)
+                    SC[g, b] = si
                     for n in range(n0, n1):
-                        M[n, b] = math.exp(LP[r0 + b, leaf_col[n]] - s)
+                        M[mrow[n], b] = math.exp(LP[r0 + b, leaf_col[n]] - si * LN2)
         elif gk == 3:
             for b in range(nb):
-                SC[g, b] = 0.0
+                SC[g, b] = 0
             for i in range(gin_ptr[g], gin_ptr[g + 1]):
                 h = gin[i]
                 for b in range(nb):
-                    SC[g, b] += SC[h, b]
+                    SC[g, b] = max(SC[g, b] + SC[h, b], SCALE_ZERO)
             for n in range(n0, n1):
-                e0 = ptr[n]
-                e1 = ptr[n + 1]
-                if e1 - e0 == 2:
-                    c0 = ch[e0]
-                    c1 = ch[e0 + 1]
+                rn = mrow[n]
+                if rn >= 0:
+                    e0 = ptr[n]
+                    e1 = ptr[n + 1]
+                    rc = mrow[ch[e0]]
                     for b in range(nb):
-                        M[n, b] = M[c0, b] * M[c1, b]
-                else:
-                    c0 = ch[e0]
-                    for b in range(nb):
-                        M[n, b] = M[c0, b]
+                        M[rn, b] = M[rc, b]
                     for e in range(e0 + 1, e1):
-                        c = ch[e]
+                        rc = mrow[ch[e]]
                         for b in range(nb):
-                            M[n, b] *= M[c, b]
+                            M[rn, b] *= M[rc, b]
         else:
             i0 = gin_ptr[g]
             i1 = gin_ptr[g + 1]
-            single = i1 - i0 == 1
-            if single:
+            multi = i1 - i0 > 1
+            if not multi:
                 h = gin[i0]
                 for b in range(nb):
                     sstar[b] = SC[h, b]
             else:
                 for b in range(nb):
-                    sstar[b] = -np.inf
+                    sstar[b] = SCALE_ZERO
                 for i in range(i0, i1):
                     h = gin[i]
                     for b in range(nb):
@@ -120,97 +141,119 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, e
                 for i in range(i0, i1):
                     h = gin[i]
                     for b in range(nb):
-                        sh = SC[h, b]
-                        FAC[h, b] = 0.0 if sh == -np.inf else math.exp(sh - sstar[b])
+                        d = SC[h, b] - sstar[b]
+                        ok = d > -126 and SC[h, b] > SCALE_ZERO
+                        fbits[b] = ((127 + d) << 23) if ok else 0
+                    for b in range(nb):
+                        FAC[h, b] = ffac[b]
             for b in range(nb):
                 gmax[b] = 0.0
-            for n in range(n0, n1):
-                e0 = ptr[n]
-                e1 = ptr[n + 1]
-                for b in range(nb):
-                    acc[b] = 0.0
-                if rec:
+            dense = (not multi) and gdense[g] != 0
+            nblocks = 1 if dense else n1 - n0
+            for bi in range(nblocks):
+                # a block: sums bn0..bn1 sharing the child list of bn0 (K = 1 if not dense)
+                bn0 = n0 if dense else n0 + bi
+                bn1 = n1 if dense else bn0 + 1
+                K = bn1 - bn0
+                e0 = ptr[bn0]
+                C = ptr[bn0 + 1] - e0
+                for k in range(K):
                     for b in range(nb):
-                        best[b] = -1.0
-                        am[b] = 0
-                for e in range(e0, e1):
+                        A0[k, b] = 0.0
+                    if rec:
+                        for b in range(nb):
+                            A1[k, b] = -1.0
+                            AI[k, b] = 0
+                for j in range(C):
+                    e = e0 + j
                     c = ch[e]
-                    w = wlin[e]
-                    j = e - e0
-                    if single:
-                        if maxmode:
-                            if rec:
-                                for b in range(nb):
-                                    t = w * M[c, b]
-                                    acc[b] = max(acc[b], t)
-                                    crit = t if weighted else M[c, b]
-                                    if crit > best[b]:
-                                        best[b] = crit
-                                        am[b] = j
-                            else:
-                                for b in range(nb):
-                                    t = w * M[c, b]
-                                    acc[b] = max(acc[b], t)
-                        else:
-                            if rec:
-                                for b in range(nb):
-                                    t = w * M[c, b]
-                                    acc[b] += t
-                                    crit = t if weighted else M[c, b]
-                                    if crit > best[b]:
-                                        best[b] = crit
-                                        am[b] = j
-                            else:
-                                for b in range(nb):
-                                    acc[b] += w * M[c, b]
+                    # child row into prow (mrowual products computed from their children)
+                    rc = mrow[c]
+                    if rc >= 0:
+                        for b in range(nb):
+                            prow[b] = M[rc, b]
                     else:
+                        f0 = ptr[c]
+                        f1 = ptr[c + 1]
+                        c0 = mrow[ch[f0]]
+                        if f1 - f0 == 2:
+                            c1 = mrow[ch[f0 + 1]]
+                            for b in range(nb):
+                                prow[b] = M[c0, b] * M[c1, b]
+                        else:
+                            for b in range(nb):
+                                prow[b] = M[c0, b]
+                            for f in range(f0 + 1, f1):
+                                c1 = mrow[ch[f]]
+                                for b in range(nb):
+                                    prow[b] *= M[c1, b]
+                    if multi:
                         h = egrp[e]
                         for b in range(nb):
-                            u = M[c, b] * FAC[h, b]
-                            t = w * u
-                            if maxmode:
-                                acc[b] = max(acc[b], t)
-                            else:
-                                acc[b] += t
-                            if rec:
-                                crit = t if weighted else u
-                                if crit > best[b]:
-                                    best[b] = crit
-                                    am[b] = j
-                for b in range(nb):
-                    M[n, b] = acc[b]
-                    gmax[b] = max(gmax[b], acc[b])
-                if rec:
-                    sp = sum_pos[n]
+                            prow[b] *= FAC[h, b]
+                    for k in range(K):
+                        w = wlin[e0 + k * C + j]
+                        if rec:
+                            for b in range(nb):
+                                x = prow[b]
+                                t = w * x
+                                if maxmode:
+                                    A0[k, b] = max(A0[k, b], t)
+                                else:
+                                    A0[k, b] += t
+                                crit = t if weighted else x
+                                if crit > A1[k, b]:
+                                    A1[k, b] = crit
+                                    AI[k, b] = j
+                        elif maxmode:
+                            for b in range(nb):
+                                A0[k, b] = max(A0[k, b], w * prow[b])
+                        else:
+                            for b in range(nb):
+                                A0[k, b] += w * prow[b]
+                for k in range(K):
+                    n = bn0 + k
+                    rn = mrow[n]
                     for b in range(nb):
-                        arg[sp, b] = am[b]
+                        M[rn, b] = A0[k, b]
+                        gmax[b] = max(gmax[b], A0[k, b])
+                    if rec:
+                        sp = sum_pos[n]
+                        for b in range(nb):
+                            arg[sp, b] = AI[k, b]
+            # renormalise by the power of two just above the group maximum (exact)
             for b in range(nb):
-                mx = gmax[b]
-                if mx > 0.0:
-                    SC[g, b] = sstar[b] + math.log(mx)
-                    acc[b] = 1.0 / mx
-                else:
-                    SC[g, b] = -np.inf
-                    acc[b] = 0.0
-                if mx < FLAG_BELOW:
+                e = (gbits[b] >> 23) & 0xFF
+                if e < FLAG_EXPONENT:
                     flag[b] = 1
+                if e == 0:
+                    SC[g, b] = SCALE_ZERO
+                    fbits[b] = 0
+                else:
+                    SC[g, b] = sstar[b] + (e - 126)
+                    fbits[b] = (253 - e) << 23
             for n in range(n0, n1):
+                rn = mrow[n]
                 for b in range(nb):
-                    M[n, b] *= acc[b]
+                    M[rn, b] *= ffac[b]
 
 
 @njit_serial
-def root_log(M, SC, root, groot, nb, r0, out, flag, out_flag):
+def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
     for b in range(nb):
-        m = M[root, b]
-        out[r0 + b] = (math.log(m) + SC[groot, b]) if m > 0.0 else -np.inf
+        m = M[rroot, b]
+        s = SC[groot, b]
+        if m > 0.0 and s > SCALE_ZERO:
+            out[r0 + b] = math.log(m) + s * LN2
+        else:
+            out[r0 + b] = -np.inf
         out_flag[r0 + b] = flag[b]
 
 
 @njit_parallel
-def scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, egrp, leaf_var,
-                     leaf_state, leaf_col, sum_pos, node_grp, maxmode, WS_M, WS_SC, WS_FAC,
-                     WS_XT, WS_VEC, WS_V64, WS_I, out, out_flag):
+def scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wlin, egrp, mrow,
+                     leaf_var, leaf_state, leaf_col, sum_pos, node_grp, maxmode, WS_M, WS_SC,
+                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_AI, out, out_flag):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
     n = X.shape[0]
     T = WS_M.shape[0]
@@ -219,13 +262,11 @@ def scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, egrp,
     groot = node_grp[root]
     dummy = np.zeros((1, 1), dtype=np.int32)
     for t in prange(T):
-        M = WS_M[t]
-        vec = WS_VEC[t]
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
-            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wlin, egrp,
-                            leaf_var, leaf_state, leaf_col, sum_pos, maxmode, False, True,
-                            M, WS_SC[t], WS_FAC[t], WS_XT[t], vec[0], vec[1], WS_I[t, 0],
-                            vec[2], WS_V64[t, 0], WS_I[t, 1], dummy)
-            root_log(M, WS_SC[t], root, groot, nb, r0, out, WS_I[t, 1], out_flag)
+            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wlin,
+                            egrp, mrow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, False,
+                            True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
+                            WS_WI[t], WS_A[t], WS_AI[t], dummy)
+            root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
