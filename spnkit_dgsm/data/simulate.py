@@ -40,7 +40,7 @@ DEFAULT_OPTIONS: dict = {
     "small_offices": (3, 4),  # visited rooms per floor, inclusive range
     "large_offices": (3, 4),
     "novel_rooms": None,  # None: the built-in plan (a few of each kind across the building)
-    "place_step": 0.22,  # metres of path between places
+    "place_step": 0.24,  # metres of path between places
     "door_place_step": 0.2,  # ... while in a door opening (the robot slows down)
     "scan_step": 0.1,  # metres of travel between laser scans
     "scan_turn_step": 12.0,  # degrees of rotation between scans when turning on the spot
@@ -672,7 +672,7 @@ def _nearest_free(free: np.ndarray, r: int, c: int) -> tuple[int, int]:
 
 def _room_points(room: Room, clearance: np.ndarray, m: GridMap, rng: np.random.Generator):
     x0, y0, x1, y1 = room.rect
-    n = {"elevator": 1, "kitchen": 2}.get(room.category, 3)
+    n = {"elevator": 2, "kitchen": 2}.get(room.category, 3)
     out = []
     for _ in range(n):
         for _try in range(40):
@@ -828,7 +828,7 @@ def _simulate_floor(index: int, categories: list[str], rng: np.random.Generator,
         step = opts["door_place_step"] if label == "doorway" else opts["place_step"]
         if turning[t] or label is None or since_place < step:
             continue
-        since_place = 0.0
+        since_place = since_place - step if since_place < 2 * step else 0.0  # keep the mean spacing
         window = mapper.window(x, y, max(opts["scan_max_range"], 5.1) + 0.2)
         polar, cart = local_grids(window, x=x, y=y)
         scan = virtual_scan(window, x=x, y=y, max_range=opts["scan_max_range"])
