@@ -34,6 +34,8 @@ from .structure.nodes import (
     Sum,
     topological_order,
 )
+from .structure.nodes import Product as _Product
+from .structure.nodes import Sum as _Sum
 
 __all__ = [
     "categorical_vars",
@@ -43,8 +45,10 @@ __all__ = [
     "naive_log_likelihood",
     "naive_marginal",
     "naive_mpe",
+    "naive_sum_max_down",
     "naive_true_mpe",
     "naive_value",
+    "random_evidence",
     "random_spn",
 ]
 
@@ -221,12 +225,22 @@ def random_spn(
 ) -> Node:
     """A random valid SPN over variables 0..num_vars-1 with mixed leaf types.
 
+    Every sum and product gets a unique name (``s<i>`` / ``p<i>``).
+
     Each variable gets one leaf kind from ``leaf_kinds``; "indicator" variables get a
     random number of states in [2, max_states]. ``selective=True`` builds a network
     whose sums split on one indicator variable each (deterministic), so the
     max-product MPE equals the true MPE.
     """
     kinds = {v: leaf_kinds[int(rng.integers(len(leaf_kinds)))] for v in range(num_vars)}
+    counter = itertools.count()
+
+    def Sum(kids, w):
+        return _Sum(kids, w, name=f"s{next(counter)}")
+
+    def Product(kids):
+        return _Product(kids, name=f"p{next(counter)}")
+
     if selective:
         kinds = {v: "indicator" for v in range(num_vars)}
     nstates = {v: int(rng.integers(2, max_states + 1)) for v in range(num_vars)}
@@ -268,9 +282,50 @@ def random_spn(
         return Sum(kids, dirichlet(len(kids)))
 
     root = build(list(range(num_vars)), depth)
-    if not isinstance(root, Sum):
+    if not isinstance(root, _Sum):
         root = Sum([root, build(list(range(num_vars)), depth)], dirichlet(2))
     return root
+
+
+def naive_sum_max_down(
+    root: Node, x: Sequence[float], weighted: bool = True, upward: str = "sum"
+) -> tuple[np.ndarray, list[tuple[Node, int]]]:
+    """Reference for "upward pass, max downward": returns (completion, chosen edges).
+
+    Node values come from :func:`naive_value` (``upward`` semantics); from the root
+    down, each reached sum picks the first child maximising w_c * S_c (or S_c when
+    not ``weighted``), products visit all children; a missing variable takes the
+    state of the reached indicator (or the mode of the reached leaf).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    out = x.copy()
+    val = {id(n): naive_value(n, x, upward) for n in topological_order(root)}
+    chosen: list[tuple[Node, int]] = []
+    stack = [root]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, Sum):
+            scores = [
+                (float(w) * val[id(c)] if weighted else val[id(c)])
+                for w, c in zip(n.weights, n.children)
+            ]
+            i = int(np.argmax(scores))
+            chosen.append((n, i))
+            stack.append(n.children[i])
+        elif isinstance(n, Product):
+            stack.extend(n.children)
+        else:
+            missing = math.isnan(x[n.var]) or (n.value_type == "categorical" and x[n.var] < 0)
+            if missing:
+                if isinstance(n, Indicator):
+                    out[n.var] = n.state
+                elif isinstance(n, Gaussian):
+                    out[n.var] = n.mean
+                elif isinstance(n, Categorical):
+                    out[n.var] = int(np.argmax(n.probs))
+                elif isinstance(n, Bernoulli):
+                    out[n.var] = 1.0 if n.p > 0.5 else 0.0
+    return out, chosen
 
 
 def random_evidence(

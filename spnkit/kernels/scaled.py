@@ -244,7 +244,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
         m = M[rroot, b]
         s = SC[groot, b]
         if m > 0.0 and s > SCALE_ZERO:
-            out[r0 + b] = math.log(m) + s * LN2
+            out[r0 + b] = math.log(np.float64(m)) + s * LN2
         else:
             out[r0 + b] = -np.inf
         out_flag[r0 + b] = flag[b]

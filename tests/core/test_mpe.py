@@ -1,0 +1,125 @@
+"""MPE against brute-force maximisation, and hard-EM counts against a naive walk."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+
+import spnkit as sk
+from spnkit.testing import (
+    naive_log_likelihood,
+    naive_mpe,
+    naive_sum_max_down,
+    naive_true_mpe,
+    naive_value,
+    random_evidence,
+    random_spn,
+)
+
+from .conftest import rng_of, seeds
+
+CATEGORICAL = ("indicator", "categorical", "bernoulli")
+
+
+def _is_among(row, candidates):
+    return any(np.array_equal(np.nan_to_num(row), np.nan_to_num(c)) for c in candidates)
+
+
+@given(seeds)
+def test_mpe_value_and_state_equal_brute_force_max_product(seed):
+    rng = rng_of(seed)
+    root = random_spn(rng, num_vars=int(rng.integers(1, 5)), leaf_kinds=CATEGORICAL)
+    net = sk.compile(root)
+    X = random_evidence(root, rng, 6, p_missing=0.5)
+    for method in ("scaled", "log"):
+        Xc, val = net.mpe(X, method=method)
+        for i, x in enumerate(X):
+            best, argmaxes = naive_mpe(root, x)
+            assert np.exp(val[i]) == pytest.approx(best, rel=1e-4)
+            obs = x >= 0
+            np.testing.assert_array_equal(Xc[i][obs], x[obs])  # evidence unchanged
+            # the returned completion attains the maximum of the max-product network
+            assert naive_value(root, Xc[i], "max") == pytest.approx(best, rel=1e-4)
+            assert _is_among(Xc[i], argmaxes)
+
+
+@given(seeds)
+def test_mpe_on_selective_network_is_the_true_mpe(seed):
+    rng = rng_of(seed)
+    root = random_spn(rng, num_vars=int(rng.integers(2, 5)), selective=True)
+    net = sk.compile(root)
+    assert net.report.is_selective is True
+    X = random_evidence(root, rng, 5, p_missing=0.6)
+    Xc, val = net.mpe(X)
+    for i, x in enumerate(X):
+        best, argmaxes = naive_true_mpe(root, x)
+        assert naive_value(root, Xc[i]) == pytest.approx(best, rel=1e-4)
+        assert np.exp(val[i]) == pytest.approx(best, rel=1e-4)
+
+
+def test_argmax_of_marginals_differs_from_max_product_mpe():
+    # P(x0, x1): mixture of two point masses and a diffuse component
+    i = {(v, s): sk.Indicator(v, s, 2) for v in range(2) for s in range(2)}
+    a = sk.Product([i[0, 0], i[1, 0]])  # (0, 0) with weight 0.4
+    b = sk.Product([i[0, 1], i[1, 1]])  # (1, 1) with weight 0.35
+    c = sk.Product([sk.Sum([i[0, 0], i[0, 1]], [0.1, 0.9]), sk.Sum([i[1, 0], i[1, 1]], [0.1, 0.9])])
+    root = sk.Sum([a, b, c], [0.4, 0.35, 0.25])
+    net = sk.compile(root)
+    Xc, val = net.mpe(np.array([[-1, -1]]))
+    np.testing.assert_array_equal(Xc[0], [0, 0])  # max-product picks the 0.4 point mass
+    assert np.exp(val[0]) == pytest.approx(0.4)
+    # marginals: P(x0=1) = 0.35 + 0.25*0.9 = 0.575 > 0.5, same for x1 -> (1, 1)
+    m0 = np.exp(net.log_likelihood(np.array([[1, -1]])))[0]
+    m1 = np.exp(net.log_likelihood(np.array([[-1, 1]])))[0]
+    assert m0 > 0.5 and m1 > 0.5
+    # ... and the true joint MPE is (1, 1) (0.35 + 0.25*0.81 = 0.5525 > 0.4 + 0.0025)
+    p11 = np.exp(net.log_likelihood(np.array([[1, 1]])))[0]
+    p00 = np.exp(net.log_likelihood(np.array([[0, 0]])))[0]
+    assert p11 > p00
+
+
+@given(seeds)
+def test_sum_upward_max_downward_matches_naive_walk(seed):
+    rng = rng_of(seed)
+    root = random_spn(rng, num_vars=int(rng.integers(1, 5)))
+    net = sk.compile(root)
+    X = random_evidence(root, rng, 5, p_missing=0.5)
+    Xc, val = net.mpe(X, upward="sum")
+    for i, x in enumerate(X):
+        ref, _ = naive_sum_max_down(root, x, upward="sum")
+        np.testing.assert_allclose(Xc[i], ref, atol=1e-12)
+    np.testing.assert_allclose(val, naive_log_likelihood(root, Xc, "max"), atol=1e-4)
+
+
+def _edge_slot(net, node_name, i):
+    s = int(net._sum_pos[net.index_of(node_name)])
+    return int(net.sum_edge_ptr[s]) + i
+
+
+@given(seeds)
+def test_mpe_counts_count_each_reached_sum_edge(seed):
+    rng = rng_of(seed)
+    root = random_spn(rng, num_vars=int(rng.integers(1, 5)))
+    net = sk.compile(root)
+    X = random_evidence(root, rng, 8, p_missing=0.4)
+    for upward in ("sum", "max"):
+        for weighted in (True, False):
+            counts, total = net.mpe_counts(X, upward=upward, weighted=weighted)
+            ref = np.zeros_like(counts)
+            for x in X:
+                _, chosen = naive_sum_max_down(root, x, weighted=weighted, upward=upward)
+                for node, i in chosen:
+                    ref[_edge_slot(net, node.name, i)] += 1
+            np.testing.assert_array_equal(counts, ref)
+            expect = naive_log_likelihood(root, X, upward).sum()
+            assert total == pytest.approx(expect, rel=1e-5, abs=1e-4)
+
+
+def test_mpe_fills_gaussian_with_mean_and_keeps_dtype():
+    root = sk.Product([sk.Gaussian(0, 1.5, 2.0), sk.Sum([sk.Indicator(1, 0), sk.Indicator(1, 1)],
+                                                        [0.2, 0.8])])
+    net = sk.compile(root)
+    Xc, _ = net.mpe(np.array([[np.nan, -1.0], [0.3, 0.0]]))
+    np.testing.assert_allclose(Xc, [[1.5, 1.0], [0.3, 0.0]])
+    cat = sk.compile(sk.Sum([sk.Indicator(0, 0), sk.Indicator(0, 1)], [0.2, 0.8]))
+    out, _ = cat.mpe(np.array([[-1]], dtype=np.int32))
+    assert out.dtype == np.int32 and out[0, 0] == 1
