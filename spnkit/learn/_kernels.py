@@ -15,8 +15,9 @@ multiply-add per edge and row. Rows of probability zero contribute nothing.
 
 Hard EM (``hard_counts_kernel``): the same upward pass (sums or maxes) records
 each sum's chosen child (largest ``w_c S_c``, or ``S_c`` unweighted; first on
-ties), then one downward walk per row counts the chosen edges of the reached sums
-(each reached node once per row) and marks the reached leaves.
+ties; a branch-free select so it stays vectorised), then one downward walk per row
+counts the chosen edges of the reached sums (each reached node once per row) and
+marks the reached leaves.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from numba import prange
 
 from .._numba_config import njit_parallel, njit_serial, num_threads
 
-CHUNK = 16
+CHUNK = 64
 #: node values and flows are stored in float32 (in [0, 1] after group scaling;
 #: accumulations are done in float64): half the memory traffic of float64
 VALUE_DTYPE = np.float32
@@ -40,10 +41,10 @@ def _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_
             leaf_state, leaf_col, maxmode, rec, weighted, sum_pos, gdense, M, SC, FAC, ARG, A,
             BEST, AM):
     G = gkind.shape[0]
-    acc = np.empty(nb)
-    best = np.empty(nb)
+    acc = np.empty(nb, dtype=M.dtype)
+    best = np.empty(nb, dtype=M.dtype)
     am = np.empty(nb, dtype=np.int32)
-    gmax = np.empty(nb)
+    gmax = np.empty(nb, dtype=M.dtype)
     sstar = np.empty(nb)
     for g in range(G):
         gk = gkind[g]
@@ -76,6 +77,11 @@ def _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_
             for n in range(n0, n1):
                 e0 = ptr[n]
                 c0 = ch[e0]
+                if ptr[n + 1] - e0 == 2:
+                    c1 = ch[e0 + 1]
+                    for b in range(nb):
+                        M[n, b] = M[c0, b] * M[c1, b]
+                    continue
                 for b in range(nb):
                     M[n, b] = M[c0, b]
                 for e in range(e0 + 1, ptr[n + 1]):
@@ -122,9 +128,9 @@ def _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_
                             else:
                                 acc[b] += t
                             crit = t if weighted else u
-                            if crit > best[b]:
-                                best[b] = crit
-                                am[b] = j
+                            better = crit > best[b]
+                            best[b] = crit if better else best[b]
+                            am[b] = j if better else am[b]
                     elif maxmode:
                         for b in range(nb):
                             acc[b] = max(acc[b], w * M[c, b] * FAC[h, b])
@@ -158,7 +164,7 @@ def _dense_up(M, FAC, n0, n1, ptr, ch, wl, egrp, nb, maxmode, rec, weighted, sum
     K = n1 - n0
     e0 = ptr[n0]
     C = ptr[n0 + 1] - e0
-    u = np.empty(nb)
+    u = np.empty(nb, dtype=M.dtype)
     for k in range(K):
         for b in range(nb):
             A[k, b] = 0.0
@@ -179,9 +185,9 @@ def _dense_up(M, FAC, n0, n1, ptr, ch, wl, egrp, nb, maxmode, rec, weighted, sum
                     else:
                         A[k, b] += t
                     crit = t if weighted else u[b]
-                    if crit > BEST[k, b]:
-                        BEST[k, b] = crit
-                        AM[k, b] = j
+                    better = crit > BEST[k, b]
+                    BEST[k, b] = crit if better else BEST[k, b]
+                    AM[k, b] = j if better else AM[k, b]
             elif maxmode:
                 for b in range(nb):
                     A[k, b] = max(A[k, b], w * u[b])
@@ -215,7 +221,7 @@ def _dense_down(M, F, FAC, n0, n1, ptr, ch, wl, egrp, sedge, nb, Q, f, cnt):
                 anyf = True
     if not anyf:
         return
-    u = np.empty(nb)
+    u = np.empty(nb, dtype=M.dtype)
     for j in range(C):
         c = ch[e0 + j]
         h = egrp[e0 + j]
@@ -254,10 +260,10 @@ def flow_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp,
         SC = WS_SC[t]
         FAC = WS_FAC[t]
         cnt = counts[t]
-        q = np.empty(B)
-        f = np.empty(B)
-        A = np.empty((kmax, B))
-        BEST = np.empty((kmax, B))
+        q = np.empty(B, dtype=M.dtype)
+        f = np.empty(B, dtype=M.dtype)
+        A = np.empty((kmax, B), dtype=M.dtype)
+        BEST = np.empty((kmax, B), dtype=M.dtype)
         AM = np.empty((kmax, B), dtype=np.int32)
         for ci in range(t, nchunks, T):
             r0 = ci * B
@@ -322,34 +328,6 @@ def flow_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp,
                             resp[r0 + b, col] = F[nn, b]
 
 
-@njit_serial
-def _choose(nd, b, ptr, ch, wl, egrp, node_grp, gin_ptr, M, SC, weighted):
-    """Edge of sum ``nd`` with the largest w_c S_c (or S_c) in column ``b``; first on ties."""
-    g = node_grp[nd]
-    e0 = ptr[nd]
-    best_e = e0
-    if gin_ptr[g + 1] - gin_ptr[g] == 1:  # children share one scale: compare linear values
-        best = -1.0
-        for e in range(e0, ptr[nd + 1]):
-            v = M[ch[e], b] * (wl[e] if weighted else 1.0)
-            if v > best:
-                best = v
-                best_e = e
-    else:
-        best = -np.inf
-        for e in range(e0, ptr[nd + 1]):
-            mc = M[ch[e], b]
-            if mc <= 0.0:
-                continue
-            v = math.log(mc) + SC[egrp[e], b]
-            if weighted:
-                v += math.log(wl[e]) if wl[e] > 0.0 else -np.inf
-            if v > best:
-                best = v
-                best_e = e
-    return best_e
-
-
 @njit_parallel
 def hard_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl, egrp, sedge,
                        leaf_var, leaf_state, leaf_col, sum_pos, node_grp, gdense, kmax, maxmode,
@@ -369,14 +347,14 @@ def hard_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl,
         ARG = WS_ARG[t]
         stack = WS_STACK[t]
         cnt = counts[t]
-        A = np.empty((kmax, B))
-        BEST = np.empty((kmax, B))
+        A = np.empty((kmax, B), dtype=M.dtype)
+        BEST = np.empty((kmax, B), dtype=M.dtype)
         AM = np.empty((kmax, B), dtype=np.int32)
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
             _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_var,
-                    leaf_state, leaf_col, maxmode, False, weighted, sum_pos, gdense, M, SC, FAC,
+                    leaf_state, leaf_col, maxmode, True, weighted, sum_pos, gdense, M, SC, FAC,
                     ARG, A, BEST, AM)
             for b in range(nb):
                 m = M[root, b]
@@ -391,7 +369,7 @@ def hard_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl,
                     nd = stack[top]
                     k = kind[nd]
                     if k == 2:
-                        e = _choose(nd, b, ptr, ch, wl, egrp, node_grp, gin_ptr, M, SC, weighted)
+                        e = ptr[nd] + ARG[sum_pos[nd], b]
                         cnt[sedge[e]] += 1.0
                         stack[top] = ch[e]
                         top += 1
@@ -433,7 +411,7 @@ def _dense_flags(net) -> tuple[np.ndarray, int]:
 
 def _layout(net):
     """The compiled arrays the kernels need (private attributes of ``CompiledSPN``)."""
-    wl = np.ones(net.child_idx.shape[0], dtype=np.float64)
+    wl = np.ones(net.child_idx.shape[0], dtype=VALUE_DTYPE)
     wl[net.sum_edge_pos] = net.weights
     dense, kmax = _dense_flags(net)
     return (net.group_kind, net.group_ptr, net._gin_ptr, net._gin, net.child_ptr,
@@ -472,7 +450,14 @@ def expected_counts(net, Xf: np.ndarray, want_resp: bool = False):
         flow_counts_kernel(Xc, LP, CHUNK, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, sedge,
                            lvar, lstate, lcol, spos, ngrp, dense, kmax, want_resp, WS_M, WS_F, WS_SC,
                            WS_FAC, counts, ll[s:s + ROWS_PER_CALL], r)
-    return counts.sum(axis=0)[:E], ll, (resp if want_resp else None)
+    counts = counts.sum(axis=0)[:E]
+    bad = np.flatnonzero(~np.isfinite(ll))
+    if bad.size and hasattr(net, "expected_counts"):
+        # float32 underflow or a true zero: redo these rows on the float64 log path
+        c2, _ = net.expected_counts(Xf[bad])
+        counts += c2
+        ll[bad] = net.log_likelihood(Xf[bad], method="log")
+    return counts, ll, (resp if want_resp else None)
 
 
 def hard_counts(net, Xf: np.ndarray, upward: str = "sum", weighted: bool = True,
@@ -493,7 +478,7 @@ def hard_counts(net, Xf: np.ndarray, upward: str = "sum", weighted: bool = True,
     WS_M = np.empty((T, N, CHUNK), dtype=VALUE_DTYPE)
     WS_SC = np.empty((T, G, CHUNK))
     WS_FAC = np.empty((T, G, CHUNK), dtype=VALUE_DTYPE)
-    WS_ARG = np.zeros((T, 1, 1), dtype=np.int32)  # argmax is taken lazily going down
+    WS_ARG = np.zeros((T, max(net.num_sums, 1), CHUNK), dtype=np.int32)
     WS_STACK = np.empty((T, N + 1), dtype=np.int64)
     kind = net.kind
     for s in range(0, n, ROWS_PER_CALL):
@@ -505,4 +490,12 @@ def hard_counts(net, Xf: np.ndarray, upward: str = "sum", weighted: bool = True,
                            bool(weighted),
                            want_resp, WS_M, WS_SC, WS_FAC, WS_ARG, WS_STACK, counts,
                            val[s:s + ROWS_PER_CALL], r)
-    return counts.sum(axis=0)[:E], val, (resp if want_resp else None)
+    counts = counts.sum(axis=0)[:E]
+    bad = np.flatnonzero(~np.isfinite(val))
+    if bad.size and hasattr(net, "mpe_counts"):
+        # float32 underflow or a true zero: redo these rows on the float64 log path
+        c2, _ = net.mpe_counts(Xf[bad], upward=upward, weighted=weighted, method="log")
+        counts += c2
+        fn = net.log_max_product if maxmode else net.log_likelihood
+        val[bad] = fn(Xf[bad], method="log")
+    return counts, val, (resp if want_resp else None)
