@@ -3,6 +3,7 @@
 from .compiled import CompiledSPN, compile
 from .errors import ConfigError, InvalidStructureError, ModelFileError, PluginError, SpnkitError
 from .hookspecs import hookimpl
+from .io import load, save
 from .structure import (
     Bernoulli,
     Categorical,
@@ -39,6 +40,8 @@ __all__ = [
     "ValidityReport",
     "compile",
     "hookimpl",
+    "load",
+    "save",
     "topological_order",
     "validate",
 ]

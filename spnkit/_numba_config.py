@@ -17,9 +17,9 @@ CACHE = os.environ.get("SPNKIT_NUMBA_CACHE", "1") != "0"
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 #: options for kernels that run parallel over batch chunks
-PARALLEL_OPTS = dict(cache=CACHE, parallel=True, fastmath=FASTMATH, nogil=False)
+PARALLEL_OPTS = {"cache": CACHE, "parallel": True, "fastmath": FASTMATH, "nogil": False}
 #: options for serial helpers called from kernels
-SERIAL_OPTS = dict(cache=CACHE, fastmath=FASTMATH)
+SERIAL_OPTS = {"cache": CACHE, "fastmath": FASTMATH}
 
 
 def njit_parallel(fn):

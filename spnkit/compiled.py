@@ -477,7 +477,7 @@ class CompiledSPN:
             if bad.any():
                 r, c = np.argwhere(bad)[0]
                 raise ValueError(
-                    f"{what}: column {cat[c]} (row {r}) holds {C[r, c]!r}; categorical "
+                    f"{what}: column {cat[c]} (row {r}) holds {float(C[r, c])}; categorical "
                     "variables expect integer states (missing = -1)"
                 )
             K = self.num_states[cat][None, :]
@@ -530,7 +530,7 @@ class CompiledSPN:
         return ws
 
     def _scaled_ws(self, T: int, B: int):
-        N, G, nv = self.num_nodes, self.num_groups, max(self.num_vars, 1)
+        G, nv = self.num_groups, max(self.num_vars, 1)
         return (self._workspace("M", (T, self._num_rows, B), np.float32),
                 self._workspace("SC", (T, G, B), np.int64),
                 self._workspace("FAC", (T, G, B), np.float32),
@@ -726,7 +726,7 @@ class CompiledSPN:
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (2**63))
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-            raise ValueError(f"seed: expected an int or None, got {seed!r}")
+            raise TypeError(f"seed: expected an int or None, got {seed!r}")
         seed = int(seed) % (2**63)
         out = Xf.copy()
         leaf_of = np.full((n, max(self.num_vars, 1)), -1, dtype=np.int32)
@@ -755,7 +755,7 @@ class CompiledSPN:
     def posterior(self, X: Any, var: int) -> np.ndarray:
         """(n, K) P(X_var = k | the other observed entries of each row)."""
         if isinstance(var, bool) or not isinstance(var, (int, np.integer)):
-            raise ValueError(f"var: expected an int, got {var!r}")
+            raise TypeError(f"var: expected an int, got {var!r}")
         if not (0 <= var < self.num_vars) or self.var_kinds[var] != VAR_CATEGORICAL:
             raise ValueError(f"var: expected a categorical variable of the network, got {var}")
         A = np.array(np.asarray(X), dtype=np.float64, copy=True)

@@ -288,9 +288,13 @@ def random_spn(
 
 
 def naive_sum_max_down(
-    root: Node, x: Sequence[float], weighted: bool = True, upward: str = "sum"
-) -> tuple[np.ndarray, list[tuple[Node, int]]]:
+    root: Node, x: Sequence[float], weighted: bool = True, upward: str = "sum",
+    return_ties: bool = False,
+):
     """Reference for "upward pass, max downward": returns (completion, chosen edges).
+
+    With ``return_ties=True`` a third value says whether some reached sum had two
+    children within a relative 1e-6 of the best score (the choice is then arbitrary).
 
     Node values come from :func:`naive_value` (``upward`` semantics); from the root
     down, each reached sum picks the first child maximising w_c * S_c (or S_c when
@@ -301,6 +305,7 @@ def naive_sum_max_down(
     out = x.copy()
     val = {id(n): naive_value(n, x, upward) for n in topological_order(root)}
     chosen: list[tuple[Node, int]] = []
+    ties = False
     stack = [root]
     while stack:
         n = stack.pop()
@@ -310,6 +315,9 @@ def naive_sum_max_down(
                 for w, c in zip(n.weights, n.children)
             ]
             i = int(np.argmax(scores))
+            top = sorted(scores)[-2:]
+            if len(top) == 2 and top[0] >= top[1] * (1 - 1e-6):
+                ties = True
             chosen.append((n, i))
             stack.append(n.children[i])
         elif isinstance(n, Product):
@@ -325,6 +333,8 @@ def naive_sum_max_down(
                     out[n.var] = int(np.argmax(n.probs))
                 elif isinstance(n, Bernoulli):
                     out[n.var] = 1.0 if n.p > 0.5 else 0.0
+    if return_ties:
+        return out, chosen, ties
     return out, chosen
 
 

@@ -66,7 +66,7 @@ def test_gaussian_marginal_equals_numeric_integral():
     root = sk.Sum([sk.Product([g[0], c[0]]), sk.Product([g[1], c[1]])], [0.4, 0.6])
     net = sk.compile(root)
     for state in (0, 1):
-        val, _ = integrate.quad(lambda t: naive_value(root, [t, state]), -20, 20, limit=200)
+        val, _ = integrate.quad(lambda t, s=state: naive_value(root, [t, s]), -20, 20, limit=200)
         got = net.log_likelihood(np.array([[np.nan, state]]))[0]
         assert got == pytest.approx(math.log(val), abs=1e-6)
     x = rng.normal(size=(5, 1))
