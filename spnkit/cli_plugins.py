@@ -30,9 +30,18 @@ def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         reg = _registry(args, registry)
+        extra: dict[str, dict[str, list[str]]] = {}  # plugin -> plugin-defined hook -> names
+        for hook in reg.plugin_hooks():
+            try:
+                got = reg.collect(hook)
+            except Exception:  # noqa: BLE001, S112 - listing must not fail on a broken plugin
+                continue
+            for entry in got.values():
+                extra.setdefault(entry.plugin, {}).setdefault(hook, []).append(entry.name)
     if args.json:
         data = [{"name": i.name, "module": i.module, "status": i.status, "error": i.error,
-                 "registered": i.registered} for i in reg.plugins.values()]
+                 "registered": {**i.registered, **extra.get(i.name, {})}}
+                for i in reg.plugins.values()]
         print(json.dumps(data, indent=2))
         return 0
     for info in reg.plugins.values():
@@ -41,6 +50,8 @@ def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> 
             print(f"    error: {info.error}")
         for cat, names in info.registered.items():
             print(f"    {cat.replace('_', ' ')}: {', '.join(names)}")
+        for hook, names in extra.get(info.name, {}).items():
+            print(f"    {hook}: {', '.join(sorted(names))}")
     return 0
 
 

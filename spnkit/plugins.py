@@ -424,6 +424,14 @@ class Registry:
             out.update(staged)
         return out
 
+    def plugin_hooks(self) -> list[str]:
+        """Names of the registration hooks added by plugins (``spnkit_hookspecs``)."""
+        core = {h for h, _ in _CATEGORIES.values()}
+        return sorted(name for name, caller in vars(self.pm.hook).items()
+                      if not name.startswith("_") and name not in core
+                      and getattr(caller, "spec", None) is not None
+                      and "register" in caller.spec.argnames)
+
     def _plugin_order(self, name: str) -> int:
         names = [n for n, _ in self.pm.list_name_plugin()]
         return names.index(name) if name in names else len(names)

@@ -40,3 +40,26 @@ def test_build_prints_counts_and_reports_config_errors(tmp_path, capsys):
                 registry=registry()) == 2
     assert "blocks[0].generator.mixtures: expected an integer >= 1, got 0" in (
         capsys.readouterr().err)
+
+
+def test_plugins_lists_registrations_through_plugin_defined_hooks(capsys):
+    import types
+
+    from spnkit import hookimpl
+    from spnkit.hookspecs import hookspec
+
+    class Specs:
+        @hookspec
+        def myhost_register_things(register):
+            """Register things."""
+
+    class User:
+        @hookimpl
+        def myhost_register_things(self, register):
+            register("thing_b", 2)
+            register("thing_a", 1)
+
+    reg = registry(("user", User()), ("host", types.SimpleNamespace(spnkit_hookspecs=Specs)))
+    assert reg.plugin_hooks() == ["myhost_register_things"]
+    assert main(["plugins"], registry=reg) == 0
+    assert "    myhost_register_things: thing_a, thing_b" in capsys.readouterr().out
