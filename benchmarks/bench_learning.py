@@ -11,8 +11,9 @@ a 10-component Bernoulli mixture with the digit labels as components
 
 Part 2 (speed): one hard-EM and one soft-EM iteration (E step + M step) of the
 DGSM-size network (``benchmarks/dgsm_net.py``) over 2000 random grids, and the
-check that the soft-EM iteration does not lower the likelihood. SPFlow's EM on the
-same structure is timed side by side when ``spflow`` is importable.
+check that the soft-EM iteration does not lower the likelihood. SPFlow is not run
+side by side (its 1.x layer API would need a separate DGSM builder); the ratio is
+to the SPFlow figure quoted in the issue.
 
 Run: ``python benchmarks/bench_learning.py`` (``--quick`` for fewer iterations).
 The machine is shared; timings are wall-clock best-of-``--repeat``.
@@ -155,15 +156,16 @@ def dgsm_timing(n: int, repeat: int) -> list[str]:
         f"({'PASS' if ll1 >= ll0 - 1e-6 else 'FAIL'}: must not decrease)"),
     ]
     try:
-        import spflow  # noqa: F401
+        import spflow
+
+        have = f"SPFlow {getattr(spflow, '__version__', '?')} is importable, but"
     except ImportError:
-        lines.append("- SPFlow: not importable here (ratio not measured; the issue quotes "
-                     "about 6.3 s per EM iteration for SPFlow 1.1 on this network)")
-        lines.append(f"- ratio to the quoted SPFlow figure: hard {6.3 / t_hard:.1f}x, "
-                     f"soft {6.3 / t_soft:.1f}x")
-    else:  # pragma: no cover - depends on the environment
-        lines.append("- SPFlow importable, but a side-by-side build is not implemented in "
-                     "this script yet")
+        have = "SPFlow is not importable and"
+    lines.append(f"- {have} the DGSM structure is not built in SPFlow by this script: the "
+                 "ratio below is to the issue's quoted SPFlow 1.1 figure (about 6.3 s per EM "
+                 "iteration on this network, 2000 samples), not a side-by-side measurement")
+    lines.append(f"- ratio to the quoted SPFlow figure: hard {6.3 / t_hard:.1f}x, "
+                 f"soft {6.3 / t_soft:.1f}x")
     return lines
 
 

@@ -23,7 +23,8 @@ class SPNEstimator(DensityMixin, BaseEstimator):
     Args:
         structure: a structure root (:class:`spnkit.Node`), a compiled network
             (copied, never modified), a structure config (dict / TOML or YAML path,
-            built with ``spnkit.dsl`` and ``seed``), or a callable
+            built with ``spnkit.dsl.build`` and ``seed``; a ``class_sum`` root
+            gives the class variable), or a callable
             ``(n_features, rng) -> Node``.
         method, max_iter, tol, smoothing, init, seed, learn_leaves: passed to
             :func:`spnkit.learn.fit` (see there).
@@ -34,8 +35,9 @@ class SPNEstimator(DensityMixin, BaseEstimator):
         verbose: progress bar and per-iteration log.
 
     Attributes after ``fit``: ``net_`` (the trained compiled network),
-    ``history_`` (:class:`spnkit.learn.FitHistory`), ``classes_`` (with a class
-    variable), ``n_features_in_``.
+    ``history_`` (:class:`spnkit.learn.FitHistory`), ``class_var_`` (from
+    ``class_var`` or the config), ``classes_`` (with a class variable),
+    ``n_features_in_``.
     """
 
     def __init__(
@@ -85,7 +87,8 @@ class SPNEstimator(DensityMixin, BaseEstimator):
             builder = getattr(dsl, "build", None)
             if builder is None:  # pragma: no cover - depends on the DSL module
                 raise ValueError("structure: a config needs spnkit.dsl.build, which is missing")
-            out = builder(s, seed=self.seed)
+            out = builder(s, seed=0 if self.seed is None else self.seed)
+            self._config_class_var = getattr(out, "class_var", None)
             root = getattr(out, "root", out)
             return root if _is_compiled(root) else spnkit.compile(root)
         raise TypeError(f"structure: expected a Node, a compiled network, a config or a "
@@ -97,13 +100,13 @@ class SPNEstimator(DensityMixin, BaseEstimator):
         if root is None:
             raise ValueError("class_var: cannot find the number of class states")
         for n in topological_order(root):
-            if isinstance(n, Leaf) and n.var == self.class_var:
+            if isinstance(n, Leaf) and n.var == self.class_var_:
                 ns = n.num_states
                 if ns is None and isinstance(n, Indicator):
                     ns = n.state + 1
                 k = max(k, int(ns or 0))
         if k < 2:
-            raise ValueError(f"class_var {self.class_var}: expected a categorical variable with "
+            raise ValueError(f"class_var {self.class_var_}: expected a categorical variable with "
                              f">= 2 states in the network, found {k}")
         return k
 
@@ -113,7 +116,8 @@ class SPNEstimator(DensityMixin, BaseEstimator):
         if X.ndim != 2:
             raise ValueError(f"X: expected a 2-D array (n_samples, n_features), got shape "
                              f"{X.shape}")
-        if self.class_var is None:
+        cv = getattr(self, "class_var_", self.class_var)
+        if cv is None:
             if y is not None:
                 raise ValueError("y: given, but the estimator has no class_var; pass "
                                  "class_var=<index of the class variable>")
@@ -131,7 +135,7 @@ class SPNEstimator(DensityMixin, BaseEstimator):
                 bad = y[self.classes_[idx] != y][0]
                 raise ValueError(f"y: label {bad!r} not among the classes {self.classes_.tolist()}")
             col = idx.astype(np.float64)
-        return np.insert(X, self.class_var, col, axis=1)
+        return np.insert(X, cv, col, axis=1)
 
     # -- scikit-learn API ---------------------------------------------------------
     def fit(self, X: Any, y: Any = None) -> SPNEstimator:
@@ -142,11 +146,15 @@ class SPNEstimator(DensityMixin, BaseEstimator):
         if X.ndim != 2:
             raise ValueError(f"X: expected a 2-D array (n_samples, n_features), got shape "
                              f"{X.shape}")
-        n_vars = X.shape[1] + (0 if self.class_var is None else 1)
-        net = self._build(n_vars)
-        if self.class_var is not None:
+        self._config_class_var = None
+        has_class = self.class_var is not None or y is not None
+        net = self._build(X.shape[1] + (1 if has_class else 0))
+        self.class_var_ = self.class_var if self.class_var is not None \
+            else self._config_class_var
+        if self.class_var_ is not None:
             if y is None:
-                raise ValueError("y: class_var is set, so fit needs the class labels y")
+                raise ValueError("y: the network has a class variable (class_var), so fit "
+                                 "needs the class labels y")
             k = self._class_states(net)
             self.classes_ = np.unique(np.asarray(y))
             if len(self.classes_) > k:
@@ -162,7 +170,7 @@ class SPNEstimator(DensityMixin, BaseEstimator):
             net, data, method=self.method, max_iter=self.max_iter, tol=self.tol,
             smoothing=self.smoothing, init=self.init, seed=self.seed,
             learn_leaves=self.learn_leaves, verbose=self.verbose,
-            **({"class_var": self.class_var} if self.class_var is not None
+            **({"class_var": self.class_var_} if self.class_var_ is not None
                and self.method == "gradient" else {}),
             **opts,
         )
@@ -188,20 +196,20 @@ class SPNEstimator(DensityMixin, BaseEstimator):
         self._check_fitted()
         out = self.net_.sample(n_samples, seed=seed if seed is not None else self.seed)
         S = out[0] if isinstance(out, tuple) else out
-        if self.class_var is None:
+        if self.class_var_ is None:
             return S
-        y = self.classes_[S[:, self.class_var].astype(np.int64)]
-        return np.delete(S, self.class_var, axis=1), y
+        y = self.classes_[S[:, self.class_var_].astype(np.int64)]
+        return np.delete(S, self.class_var_, axis=1), y
 
     def predict_proba(self, X: Any) -> np.ndarray:
         """P(class | x) per row, columns in the order of ``classes_``."""
         self._check_fitted()
-        if self.class_var is None:
+        if self.class_var_ is None:
             raise ValueError("predict_proba: needs class_var (the class variable's index)")
         base = self._full(X)
         logp = np.empty((len(base), len(self.classes_)))
         for k in range(len(self.classes_)):
-            base[:, self.class_var] = k
+            base[:, self.class_var_] = k
             logp[:, k] = self.net_.log_likelihood(base)
         logp -= logp.max(axis=1, keepdims=True)
         p = np.exp(logp)

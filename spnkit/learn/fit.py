@@ -143,9 +143,10 @@ def fit(
             update; returning True stops training (e.g. :class:`EarlyStopping`).
         checkpoint: directory where the model and training state are saved every
             ``checkpoint_every`` updates and when training stops.
-        resume: True (resume from ``checkpoint`` if it exists) or a checkpoint
-            directory: continue an interrupted run (same options) from its state;
-            ``max_iter`` counts all updates, before and after the interruption.
+        resume: True (resume from ``checkpoint`` if it holds a checkpoint, else
+            start fresh) or a checkpoint directory (must exist): continue an
+            interrupted run (same options) from its state; ``max_iter`` counts all
+            updates, before and after the interruption.
 
     Raises:
         ValueError / TypeError: empty data, wrong number of variables, states out
@@ -199,8 +200,13 @@ def fit(
     history = FitHistory(method=method)
 
     resume_dir = checkpoint if resume is True else (resume or None)
-    if resume_dir is not None and load_state(resume_dir) is not None:
-        saved = load_state(resume_dir)
+    if resume is True and checkpoint is None:
+        raise ValueError("resume=True: needs checkpoint=<directory> to resume from")
+    saved = load_state(resume_dir) if resume_dir is not None else None
+    if saved is None and resume not in (False, None, True):
+        raise FileNotFoundError(f"resume: no checkpoint in {resume_dir!r} (expected "
+                                "state.json and state.npz written by fit(checkpoint=...))")
+    if saved is not None:
         if saved["method"] != method:
             raise ValueError(f"resume: the checkpoint in {resume_dir!r} was made by method "
                              f"{saved['method']!r}, not {method!r}")

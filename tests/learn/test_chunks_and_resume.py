@@ -91,3 +91,15 @@ def test_fit_on_loaded_checkpoint_model_continues(problem, tmp_path):
     h = fit(loaded, X, "soft_em", max_iter=3, tol=0.0, smoothing=0.0)
     assert h[0] == pytest.approx(float(np.mean(net.log_likelihood(X))))
     assert h[-1] >= h[0] - 1e-12
+
+
+def test_resume_errors_and_fresh_start(problem, tmp_path):
+    root, X = problem
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        fit(compile_net(root), X, "soft_em", resume=str(tmp_path / "none"))
+    with pytest.raises(ValueError, match="checkpoint"):
+        fit(compile_net(root), X, "soft_em", resume=True)
+    # resume=True with an empty checkpoint directory starts fresh and writes one
+    h = fit(compile_net(root), X, "soft_em", max_iter=2, tol=0.0,
+            checkpoint=str(tmp_path / "ck"), resume=True)
+    assert h.n_iter == 2 and (tmp_path / "ck" / "state.json").exists()

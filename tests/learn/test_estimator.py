@@ -70,3 +70,20 @@ def test_estimator_errors(rng):
         est.fit(np.zeros((2, 2)), [0, 1])
     with pytest.raises(ValueError, match="predict_proba"):
         est.fit(np.zeros((2, 2))).predict_proba(np.zeros((2, 2)))
+
+
+def test_config_with_class_sum_root_gives_a_classifier(rng):
+    config = {
+        "variables": {"pixels": {"count": 4, "states": 2}},
+        "blocks": [{"name": "img", "over": "pixels", "per_class": True,
+                    "generator": {"kind": "dense", "mixtures": 2}}],
+        "root": {"kind": "class_sum", "var": "y", "classes": ["a", "b"]},
+    }
+    y = rng.integers(0, 2, 200)
+    F = (rng.random((200, 4)) < np.where(y[:, None] == 1, 0.85, 0.15)).astype(float)
+    est = SPNEstimator(config, method="soft_em", seed=0, max_iter=15, smoothing=0.1)
+    est.fit(F, y)
+    assert est.class_var_ == 4 and list(est.classes_) == [0, 1]
+    assert np.mean(est.predict(F) == y) > 0.9
+    P = est.predict_proba(F[:5])
+    np.testing.assert_allclose(P.sum(axis=1), 1.0)
