@@ -98,14 +98,17 @@ def _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_
                 h = gin[i]
                 for b in range(nb):
                     sstar[b] = max(sstar[b], SC[h, b])
-            for i in range(i0, i1):
-                h = gin[i]
-                for b in range(nb):
-                    sh = SC[h, b]
-                    FAC[h, b] = 0.0 if sh == -np.inf else math.exp(sh - sstar[b])
+            # one child group: children share the scale sstar, no factor needed
+            single = i1 - i0 == 1
+            if not single:
+                for i in range(i0, i1):
+                    h = gin[i]
+                    for b in range(nb):
+                        sh = SC[h, b]
+                        FAC[h, b] = 0.0 if sh == -np.inf else math.exp(sh - sstar[b])
             if gdense[g] != 0:
                 _dense_up(M, FAC, n0, n1, ptr, ch, wl, egrp, nb, maxmode, rec, weighted,
-                          sum_pos, ARG, A, BEST, AM, gmax)
+                          sum_pos, ARG, A, BEST, AM, gmax, single)
             for n in range(n0, n1 if gdense[g] == 0 else n0):
                 for b in range(nb):
                     acc[b] = 0.0
@@ -121,7 +124,7 @@ def _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_
                     if rec:
                         j = e - e0
                         for b in range(nb):
-                            u = M[c, b] * FAC[h, b]
+                            u = M[c, b] if single else M[c, b] * FAC[h, b]
                             t = w * u
                             if maxmode:
                                 acc[b] = max(acc[b], t)
@@ -132,8 +135,15 @@ def _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_
                             best[b] = crit if better else best[b]
                             am[b] = j if better else am[b]
                     elif maxmode:
+                        if single:
+                            for b in range(nb):
+                                acc[b] = max(acc[b], w * M[c, b])
+                        else:
+                            for b in range(nb):
+                                acc[b] = max(acc[b], w * M[c, b] * FAC[h, b])
+                    elif single:
                         for b in range(nb):
-                            acc[b] = max(acc[b], w * M[c, b] * FAC[h, b])
+                            acc[b] += w * M[c, b]
                     else:
                         for b in range(nb):
                             acc[b] += w * M[c, b] * FAC[h, b]
@@ -159,7 +169,7 @@ def _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_
 
 @njit_serial
 def _dense_up(M, FAC, n0, n1, ptr, ch, wl, egrp, nb, maxmode, rec, weighted, sum_pos, ARG, A,
-              BEST, AM, gmax):
+              BEST, AM, gmax, single):
     """Sums n0..n1 sharing one child list: each child row is read once for all K sums."""
     K = n1 - n0
     e0 = ptr[n0]
@@ -173,8 +183,18 @@ def _dense_up(M, FAC, n0, n1, ptr, ch, wl, egrp, nb, maxmode, rec, weighted, sum
     for j in range(C):
         c = ch[e0 + j]
         h = egrp[e0 + j]
+        if single and not rec:
+            for k in range(K):
+                w = wl[e0 + k * C + j]
+                if maxmode:
+                    for b in range(nb):
+                        A[k, b] = max(A[k, b], w * M[c, b])
+                else:
+                    for b in range(nb):
+                        A[k, b] += w * M[c, b]
+            continue
         for b in range(nb):
-            u[b] = M[c, b] * FAC[h, b]
+            u[b] = M[c, b] if single else M[c, b] * FAC[h, b]
         for k in range(K):
             w = wl[e0 + k * C + j]
             if rec:
@@ -212,11 +232,19 @@ def _dense_down(M, F, FAC, n0, n1, ptr, ch, wl, egrp, sedge, nb, Q, f, cnt):
     e0 = ptr[n0]
     C = ptr[n0 + 1] - e0
     anyf = False
+    single = True
+    h0 = egrp[e0]
+    for j in range(1, C):
+        if egrp[e0 + j] != h0:
+            single = False
+            break
     for k in range(K):
         n = n0 + k
         for b in range(nb):
             mk = M[n, b]
             Q[k, b] = F[n, b] / mk if mk > 0.0 else 0.0
+            if single:  # fold the one child-group factor into Q
+                Q[k, b] *= FAC[h0, b]
             if Q[k, b] != 0.0:
                 anyf = True
     if not anyf:
@@ -226,7 +254,7 @@ def _dense_down(M, F, FAC, n0, n1, ptr, ch, wl, egrp, sedge, nb, Q, f, cnt):
         c = ch[e0 + j]
         h = egrp[e0 + j]
         for b in range(nb):
-            u[b] = M[c, b] * FAC[h, b]
+            u[b] = M[c, b] if single else M[c, b] * FAC[h, b]
             f[b] = 0.0
         for k in range(K):
             e = e0 + k * C + j
@@ -302,11 +330,15 @@ def flow_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp,
                     if gdense[g] != 0:
                         _dense_down(M, F, FAC, n0, n1, ptr, ch, wl, egrp, sedge, nb, A, f, cnt)
                         continue
+                    single = gin_ptr[g + 1] - gin_ptr[g] == 1
+                    h0 = gin[gin_ptr[g]]
                     for k in range(n0, n1):
                         anyf = False
                         for b in range(nb):
                             mk = M[k, b]
                             q[b] = F[k, b] / mk if mk > 0.0 else 0.0
+                            if single:  # fold the one child-group factor into q
+                                q[b] *= FAC[h0, b]
                             if q[b] != 0.0:
                                 anyf = True
                         if not anyf:
@@ -316,10 +348,16 @@ def flow_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp,
                             h = egrp[e]
                             w = wl[e]
                             s = 0.0
-                            for b in range(nb):
-                                tt = w * M[c, b] * FAC[h, b] * q[b]
-                                F[c, b] += tt
-                                s += tt
+                            if single:
+                                for b in range(nb):
+                                    tt = w * M[c, b] * q[b]
+                                    F[c, b] += tt
+                                    s += tt
+                            else:
+                                for b in range(nb):
+                                    tt = w * M[c, b] * FAC[h, b] * q[b]
+                                    F[c, b] += tt
+                                    s += tt
                             cnt[sedge[e]] += s
                 elif gk == 1 and want_resp:
                     for nn in range(n0, n1):
