@@ -32,6 +32,23 @@ def njit_serial(fn):
     return numba.njit(**SERIAL_OPTS)(fn)
 
 
+def njit_serial_copy(fn):
+    """A serial compilation of a ``prange`` kernel (its loops run as plain ``range``).
+
+    Used for batches that fit in one chunk, where waking the thread pool costs more
+    than the work. The copy gets its own qualified name so the two compilations have
+    separate cache entries.
+    """
+    import types
+
+    g = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + "_serial",
+                           fn.__defaults__, fn.__closure__)
+    g.__qualname__ = fn.__qualname__ + "_serial"
+    g.__doc__ = fn.__doc__
+    g.__module__ = fn.__module__
+    return numba.njit(**SERIAL_OPTS)(g)
+
+
 def njit_inline(fn):
     """A helper inlined into its callers at numba IR level (no call / refcount cost)."""
     return numba.njit(inline="always", **SERIAL_OPTS)(fn)

@@ -32,9 +32,16 @@ from typing import Any
 import numpy as np
 
 from . import _numba_config
-from .kernels.downward import mpe_kernel
-from .kernels.logspace import backward_kernel, log_likelihood_kernel, sample_kernel
-from .kernels.scaled import scaled_ll_kernel
+from .kernels.downward import mpe_kernel, mpe_kernel_serial
+from .kernels.logspace import (
+    backward_kernel,
+    backward_kernel_serial,
+    log_likelihood_kernel,
+    log_likelihood_kernel_serial,
+    sample_kernel,
+    sample_kernel_serial,
+)
+from .kernels.scaled import scaled_ll_kernel, scaled_ll_kernel_serial
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
 from .structure.validity import ValidityReport, validate
 
@@ -514,9 +521,17 @@ class CompiledSPN:
         return LP
 
     def _threads_and_chunk(self, n: int, cap: int) -> tuple[int, int]:
+        """(threads, chunk columns); one thread when the batch fits in one chunk."""
         T = max(1, _numba_config.num_threads())
         B = max(1, min(cap, -(-n // T)))
+        if -(-n // B) <= 1 or T == 1:
+            return 1, max(1, min(cap, n))
         return T, B
+
+    @staticmethod
+    def _kernel(parallel, serial, T: int):
+        """The serial compilation for one thread (no thread-pool wake-up), else parallel."""
+        return serial if T == 1 else parallel
 
     def _workspace(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
         key = (name, shape, np.dtype(dtype).str)
@@ -559,7 +574,8 @@ class CompiledSPN:
             if method == "scaled":
                 T, B = self._threads_and_chunk(Xc.shape[0], SCALED_CHUNK)
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
-                scaled_ll_kernel(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
+                kern = self._kernel(scaled_ll_kernel, scaled_ll_kernel_serial, T)
+                kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
                                  self._gin, self._gdense, self.child_ptr, self.child_idx,
                                  self._wlin, self._egrp, self._mrow, self.leaf_var,
                                  self.leaf_state, self.leaf_col, self._sum_pos, self.node_grp,
@@ -577,7 +593,8 @@ class CompiledSPN:
         LP = np.ascontiguousarray(LP)
         out = np.empty(Xc.shape[0], dtype=np.float64)
         T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
-        log_likelihood_kernel(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+        kern = self._kernel(log_likelihood_kernel, log_likelihood_kernel_serial, T)
+        kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                               self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
                               self._sum_pos, maxmode, self._log_ws(T, B), out)
         return out
@@ -619,7 +636,8 @@ class CompiledSPN:
             V = self._log_ws(T, B)
         arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
         stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
-        mpe_kernel(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
+        kern = self._kernel(mpe_kernel, mpe_kernel_serial, T)
+        kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
                    self.leaf_state, self.leaf_col, self._sum_pos, self._sedge, self.group_kind,
                    self.group_ptr, self._gin_ptr, self._gin, self._gdense, self._egrp,
@@ -739,7 +757,8 @@ class CompiledSPN:
             o, lo, lc = Xc.copy(), leaf_of[sl].copy(), np.empty(Xc.shape[0])
             stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
             # rows are numbered globally so chunking does not change the draws
-            sample_kernel(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+            kern = self._kernel(sample_kernel, sample_kernel_serial, T)
+            kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                           self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
                           self._sum_pos, (seed + s * 0x9E3779B1) % (2**63),
                           self._log_ws(T, B), stack, o, lo, lc)
@@ -790,7 +809,8 @@ class CompiledSPN:
             fo = np.empty((nr, N) if want_full else (1, 1), dtype=np.float64)
             ro = np.zeros((nr, resp.shape[1]), dtype=np.float64)
             lc = np.empty(nr, dtype=np.float64)
-            backward_kernel(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+            kern = self._kernel(backward_kernel, backward_kernel_serial, T)
+            kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                             self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
                             self._sum_pos, self._sedge, self._weights.size, want_full,
                             self._log_ws(T, B), self._log_ws(T, B, "D"), fo, cnt, ro, lc)

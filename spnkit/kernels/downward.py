@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from .._numba_config import njit_parallel, njit_serial
+from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
 from .logspace import log_up_chunk
 from .scaled import root_log, scaled_up_chunk
 
@@ -41,8 +41,7 @@ def select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum
             leaf_of[row, leaf_var[m]] = leaf_col[m]
 
 
-@njit_parallel
-def mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,
+def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,
                leaf_var, leaf_state, leaf_col, sum_pos, sedge, gkind, gstart, gin_ptr, gin,
                gdense, egrp, mrow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
                WS_WI, WS_A, WS_AI, WS_ARG, WS_stack, out, leaf_of, val, out_flag, counts):
@@ -81,3 +80,7 @@ def mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, lo
                     continue
                 select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos,
                             arg, X, out, leaf_of, stack, counts[t], sedge, do_counts)
+
+
+mpe_kernel = njit_parallel(_mpe_kernel)
+mpe_kernel_serial = njit_serial_copy(_mpe_kernel)

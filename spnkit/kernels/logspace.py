@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import prange
 
-from .._numba_config import njit_parallel, njit_serial
+from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
 
 KIND_INDICATOR = 0
 KIND_LEAF = 1
@@ -82,8 +82,7 @@ def log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_
                     arg[sp, b] = am
 
 
-@njit_parallel
-def log_likelihood_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
+def _log_likelihood_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
                           sum_pos, maxmode, WS_V, out):
     """Root log value of every row of ``X`` (float64 log-space reference)."""
     n = X.shape[0]
@@ -158,8 +157,7 @@ def log_down_chunk(nb, kind, ptr, ch, logw, V, D):
                     D[c, b] = _logaddexp(D[c, b], d + others)
 
 
-@njit_parallel
-def backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
+def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
                     sedge, n_sedge, want_full, WS_V, WS_D, full_out, counts, leaf_resp, ll):
     """Derivative pass over all rows.
 
@@ -226,8 +224,7 @@ def _uniform(seed, row, node):
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit_parallel
-def sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
+def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
                   seed, WS_V, WS_stack, out, leaf_of, ll):
     """Ancestral sampling from P(missing | observed) for every row of ``X``.
 
@@ -294,3 +291,15 @@ def sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
                     else:
                         var = leaf_var[m]
                         leaf_of[row, var] = leaf_col[m]
+
+
+log_likelihood_kernel = njit_parallel(_log_likelihood_kernel)
+log_likelihood_kernel_serial = njit_serial_copy(_log_likelihood_kernel)
+
+
+backward_kernel = njit_parallel(_backward_kernel)
+backward_kernel_serial = njit_serial_copy(_backward_kernel)
+
+
+sample_kernel = njit_parallel(_sample_kernel)
+sample_kernel_serial = njit_serial_copy(_sample_kernel)

@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import prange
 
-from .._numba_config import njit_parallel, njit_serial
+from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
 
 GROUP_UNIT = 0
 GROUP_LEAF = 1
@@ -250,8 +250,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
         out_flag[r0 + b] = flag[b]
 
 
-@njit_parallel
-def scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wlin, egrp, mrow,
+def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wlin, egrp, mrow,
                      leaf_var, leaf_state, leaf_col, sum_pos, node_grp, maxmode, WS_M, WS_SC,
                      WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_AI, out, out_flag):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
@@ -270,3 +269,7 @@ def scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wli
                             True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
                             WS_WI[t], WS_A[t], WS_AI[t], dummy)
             root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
+
+
+scaled_ll_kernel = njit_parallel(_scaled_ll_kernel)
+scaled_ll_kernel_serial = njit_serial_copy(_scaled_ll_kernel)
