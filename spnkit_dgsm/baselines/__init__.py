@@ -16,6 +16,7 @@ from .classify import (
     NOVEL_CLASSES,
     classification_rate,
     dataset_features,
+    polar_spectrum,
     run_classification_baselines,
     run_novelty_baselines,
 )
@@ -48,6 +49,7 @@ __all__ = [
     "geometric_features",
     "make_edge_square_masks",
     "make_view_masks",
+    "polar_spectrum",
     "run_classification_baselines",
     "run_completion_baselines",
     "run_novelty_baselines",

@@ -57,6 +57,7 @@ __all__ = [
     "NOVEL_CLASSES",
     "classification_rate",
     "dataset_features",
+    "polar_spectrum",
     "run_classification_baselines",
     "run_novelty_baselines",
 ]
@@ -109,6 +110,20 @@ def _one_hot_polar(polar: np.ndarray) -> np.ndarray:
     if flat.size and (flat.min() < 0 or flat.max() > 2):
         raise ValueError("polar grids must hold 0 (unknown), 1 (empty) or 2 (occupied)")
     return np.eye(3, dtype=np.float32)[flat].reshape(len(flat), -1)
+
+
+def polar_spectrum(polar: np.ndarray) -> np.ndarray:
+    """Rotation-invariant features of polar grids ``(N, rings, angles)``.
+
+    For every ring and state (one-hot), the magnitudes of the DFT along the angle axis:
+    turning the robot rolls the angle axis, which leaves these magnitudes unchanged.
+    ``(N, rings * (angles // 2 + 1) * 3)`` float32.
+    """
+    g = np.asarray(polar)
+    if g.ndim != 3:
+        raise ValueError(f"polar grids must have shape (N, rings, angles); got {g.shape}")
+    one_hot = np.eye(3, dtype=np.float32)[g.astype(np.int64)]
+    return np.abs(np.fft.rfft(one_hot, axis=2)).astype(np.float32).reshape(len(g), -1)
 
 
 def _default_classes(labels: np.ndarray) -> tuple[str, ...]:
@@ -185,7 +200,7 @@ def run_classification_baselines(
     seed: int = 0,
     quick: bool = False,
     classes: Sequence[str] | None = None,
-    methods: Sequence[str] = ("svm_geometric", "mlp_polar"),
+    methods: Sequence[str] = ("svm_geometric", "mlp_polar", "mlp_polar_spectrum"),
 ) -> list[dict[str, Any]]:
     """Fit the classification baselines on ``train_ds``, evaluate on ``test_ds``.
 
@@ -199,8 +214,11 @@ def run_classification_baselines(
       gradient boosting on the polar cell values (balanced
       class weights, early stopping on a 10% split of the training data; fixed
       hyper-parameters, so ``selection="fixed"``).
-    - ``mlp_polar``: a one-hidden-layer MLP (256 ReLU units, L2 1e-3, early stopping on
-      10% of the training data) on the one-hot polar cells.
+    - ``mlp_polar``: a one-hidden-layer MLP (128 ReLU units, L2 1e-3, early stopping on
+      10% of the training data) on the one-hot polar cells. Not rotation invariant:
+      it fails when floors are seen at other headings than the training floors.
+    - ``mlp_polar_spectrum``: the same MLP (L2 1e-2) on standardised
+      :func:`polar_spectrum` features (rotation invariant).
 
     ``classes`` defaults to the known classes present in ``train_ds``; samples of
     other classes are ignored. Each row: ``method``, ``selection``,
@@ -210,7 +228,7 @@ def run_classification_baselines(
     """
     for name, ds in (("train_ds", train_ds), ("test_ds", test_ds)):
         _check_dataset(ds, name, ["scan", "polar", "label", "floor"])
-    unknown = set(methods) - {"svm_geometric", "hgb_polar", "mlp_polar"}
+    unknown = set(methods) - {"svm_geometric", "hgb_polar", "mlp_polar", "mlp_polar_spectrum"}
     if unknown:
         raise ValueError(f"unknown classification baselines {sorted(unknown)}")
     classes = tuple(classes) if classes is not None else _default_classes(train_ds.label)
@@ -258,35 +276,59 @@ def run_classification_baselines(
                 )
             )
         if "mlp_polar" in methods:
-            t0 = time.perf_counter()
-            params = {
-                "hidden_layer_sizes": (256,),
-                "alpha": 1e-3,
-                "learning_rate_init": 1e-3,
-                "max_iter": 60 if quick else 200,
-                "early_stopping": True,
-                "validation_fraction": 0.1,
-                "n_iter_no_change": 10,
-                "random_state": seed,
-            }
-            clf = MLPClassifier(**params).fit(x_tr, y_tr)
-            pred = clf.predict(x_te)
-            params["hidden_layer_sizes"] = list(params["hidden_layer_sizes"])
-            params["n_iter_run"] = int(clf.n_iter_)
             rows.append(
-                _row(
+                _mlp_row(
                     "MLP (one-hot polar cells)",
-                    "fixed",
+                    x_tr,
+                    y_tr,
+                    x_te,
                     y_te,
-                    pred,
                     classes,
-                    params,
-                    time.perf_counter() - t0,
-                    "256 ReLU units, fixed hyper-parameters, early stopping on 10% of the "
+                    seed,
+                    quick,
+                    alpha=1e-3,
+                    note="128 ReLU units, fixed hyper-parameters, early stopping on 10% of the "
                     "training floors",
                 )
             )
+    if "mlp_polar_spectrum" in methods:
+        s_tr = polar_spectrum(np.asarray(train_ds.polar)[tr])
+        s_te = polar_spectrum(np.asarray(test_ds.polar)[te])
+        rows.append(
+            _mlp_row(
+                "MLP (rotation-invariant polar spectrum)",
+                s_tr,
+                y_tr,
+                s_te,
+                y_te,
+                classes,
+                seed,
+                quick,
+                alpha=1e-2,
+                note="|DFT| over angle of each ring's one-hot cells, standardised; 128 ReLU "
+                "units, fixed hyper-parameters, early stopping on 10% of the training floors",
+            )
+        )
     return rows
+
+
+def _mlp_row(method, x_tr, y_tr, x_te, y_te, classes, seed, quick, alpha, note) -> dict:
+    t0 = time.perf_counter()
+    params = {
+        "hidden_layer_sizes": (128,),
+        "alpha": alpha,
+        "learning_rate_init": 1e-3,
+        "max_iter": 60 if quick else 200,
+        "early_stopping": True,
+        "validation_fraction": 0.1,
+        "n_iter_no_change": 10,
+        "random_state": seed,
+    }
+    clf = make_pipeline(StandardScaler(), MLPClassifier(**params)).fit(x_tr, y_tr)
+    pred = clf.predict(x_te)
+    params["hidden_layer_sizes"] = list(params["hidden_layer_sizes"])
+    params["n_iter_run"] = int(clf[-1].n_iter_)
+    return _row(method, "fixed", y_te, pred, classes, params, time.perf_counter() - t0, note)
 
 
 def _svm_rows(train_ds, test_ds, tr, te, y_tr, y_te, classes, seed, quick) -> list[dict]:
@@ -380,7 +422,7 @@ def run_novelty_baselines(
     seed: int = 0,
     quick: bool = False,
     classes: Sequence[str] | None = None,
-    max_fit: int = 1500,
+    max_fit: int = 800,
 ) -> list[dict[str, Any]]:
     """One-class SVM novelty detection on the geometric features.
 

@@ -9,6 +9,7 @@ import pytest
 
 from spnkit_dgsm.baselines import (
     classification_rate,
+    polar_spectrum,
     run_classification_baselines,
     run_novelty_baselines,
 )
@@ -35,6 +36,7 @@ def test_classification_baselines_run_and_beat_chance(toy):
     assert ("SVM (geometric features)", "test_floor") in got
     assert ("SVM (geometric features)", "cv_train_floors") in got
     assert ("MLP (one-hot polar cells)", "fixed") in got
+    assert ("MLP (rotation-invariant polar spectrum)", "fixed") in got
     by = {(r["method"], r["selection"]): r for r in rows}
     test_sel = by[("SVM (geometric features)", "test_floor")]
     cv_sel = by[("SVM (geometric features)", "cv_train_floors")]
@@ -82,3 +84,14 @@ def test_bad_inputs_are_rejected(toy):
         run_classification_baselines(object(), test)
     with pytest.raises(ValueError, match="novel_ds is empty"):
         run_novelty_baselines(train, test, test.subset(np.zeros(len(test), bool)))
+
+
+def test_polar_spectrum_is_invariant_to_turning_the_robot():
+    rng = np.random.default_rng(0)
+    grids = rng.integers(0, 3, (4, 21, 56))
+    turned = np.roll(grids, 9, axis=2)  # the robot turned by 9 angle bins
+    assert np.allclose(polar_spectrum(grids), polar_spectrum(turned), atol=1e-4)
+    assert not np.allclose(polar_spectrum(grids[:1]), polar_spectrum(grids[1:2]))
+    # the zero-frequency term counts each state's cells in a ring
+    spec = polar_spectrum(grids).reshape(4, 21, 29, 3)
+    assert np.allclose(spec[:, :, 0, 2], (grids == 2).sum(axis=2))
