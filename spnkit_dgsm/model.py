@@ -80,14 +80,25 @@ class DGSM:
     views, view_mixtures, view_top_sums, class_decompositions, class_subsets,
     class_mixtures:
         Structure overrides (``None`` keeps the config's value).
+    shared_views:
+        ``False`` (default): every class has its own view sub-networks, so each class
+        sub-network is trained on its class's samples only (as the authors' code did);
+        ``True``: the 8 view sub-networks are shared by all classes (smaller network).
     seed:
         Seeds structure generation and weight initialisation.
     max_iter, tol:
         Hard-EM stopping: at most ``max_iter`` iterations (paper: 300), stop when the
         mean training log-likelihood changes by less than ``tol`` (authors: 0.05).
-    smoothing, smoothing_decay, initial_count, accumulate_counts, upward, init:
+    smoothing, smoothing_decay, initial_count, accumulate_counts, upward, weighted, init:
         Hard-EM options passed to :meth:`spnkit.CompiledSPN.fit` (``upward="sum"``:
-        sums upward, max downward, which the paper found best).
+        sums upward, max downward, which the paper found best; ``weighted=False``:
+        the downward pass picks the child with the largest value, ignoring the weight,
+        which avoids every sample collapsing onto one product per class). The
+        defaults were chosen on a separate development building (simulator seed 1),
+        never on the evaluation floors; see the report.
+    refine_iter:
+        Soft-EM iterations after hard EM (0 = hard EM only, as in the paper). Soft EM
+        climbs the exact likelihood from the hard-EM solution.
     class_prior:
         ``"train"``: the root weights are the class shares of the training set;
         ``"uniform"``: equal priors.
@@ -108,15 +119,18 @@ class DGSM:
         class_decompositions: int | None = None,
         class_subsets: int | None = None,
         class_mixtures: int | None = None,
+        shared_views: bool = False,
         seed: int = 0,
         max_iter: int = 300,
         tol: float = 0.05,
-        smoothing: float = 1.0,
+        smoothing: float = 0.1,
         smoothing_decay: float = 0.0,
-        initial_count: float = 20.0,
+        initial_count: float = 1.0,
         accumulate_counts: bool = True,
         upward: str = "sum",
+        weighted: bool = False,
         init: str = "random",
+        refine_iter: int = 5,
         class_prior: str = "train",
         completion: str = "max",
         verbose: bool = False,
@@ -128,6 +142,7 @@ class DGSM:
         self.class_decompositions = class_decompositions
         self.class_subsets = class_subsets
         self.class_mixtures = class_mixtures
+        self.shared_views = shared_views
         self.seed = seed
         self.max_iter = max_iter
         self.tol = tol
@@ -136,7 +151,9 @@ class DGSM:
         self.initial_count = initial_count
         self.accumulate_counts = accumulate_counts
         self.upward = upward
+        self.weighted = weighted
         self.init = init
+        self.refine_iter = refine_iter
         self.class_prior = class_prior
         self.completion = completion
         self.verbose = verbose
@@ -181,7 +198,10 @@ class DGSM:
             "class_subsets",
             "class_mixtures",
         )
-        return {k: getattr(self, k) for k in keys if getattr(self, k) is not None}
+        out = {k: getattr(self, k) for k in keys if getattr(self, k) is not None}
+        if not self.shared_views:
+            out["blocks[views].per_class"] = True
+        return out
 
     def _rows(self, polar: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
         """Flatten grids to network rows: cells ring-major then the class variable."""
@@ -240,10 +260,16 @@ class DGSM:
             initial_count=self.initial_count,
             accumulate=self.accumulate_counts,
             upward=self.upward,
+            weighted=self.weighted,
             init=self.init,
             seed=self.seed,
             verbose=self.verbose,
         )
+        self.n_hard_iter_ = len(self.history_) - 1
+        if self.refine_iter > 0:
+            refined = net.fit(X, method="soft_em", max_iter=self.refine_iter, tol=0.0,
+                              smoothing=min(self.smoothing, 0.01), verbose=self.verbose)
+            self.history_ = list(self.history_) + list(refined)[1:]
         counts = np.bincount(y.astype(np.int64), minlength=len(classes)).astype(np.float64)
         if self.class_prior == "train":
             prior = counts / counts.sum()

@@ -63,4 +63,5 @@ def toy_data():
 def small_model(toy_data):
     (X, y), _ = toy_data
     # the paper's structure (packaged config); a few hard-EM iterations suffice here
-    return DGSM(max_iter=6, tol=1e-3, initial_count=1.0, smoothing=0.1, seed=3).fit(X, y)
+    # shared views keep the tests fast; the per-class default is tested separately
+    return DGSM(max_iter=6, tol=1e-3, shared_views=True, refine_iter=2, seed=3).fit(X, y)

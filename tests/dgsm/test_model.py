@@ -139,3 +139,20 @@ def test_params_round_trip_sklearn_style():
     assert m.max_iter == 7 and "max_iter=7" in repr(m)
     with pytest.raises(ValueError, match="unknown parameter"):
         m.set_params(bogus=1)
+
+
+def test_default_structure_gives_each_class_its_own_view_networks(toy_data):
+    (X, y), (Xt, _) = toy_data
+    model = DGSM(max_iter=2, refine_iter=1, seed=0).fit(X[::2], y[::2])
+    net = model.network_
+    root = net.to_ir()
+    # below the root: Product([Indicator(Y=c), class block]); collect each block's sums
+    blocks = [next(c for c in p.children if c.kind == "sum") for p in root.children]
+    from spnkit import topological_order
+
+    sums = [{id(n) for n in topological_order(b) if n.kind == "sum"} for b in blocks]
+    for i in range(len(sums)):
+        for j in range(i + 1, len(sums)):
+            assert not sums[i] & sums[j], "class sub-networks share sum nodes"
+    np.testing.assert_allclose(model.predict_proba(Xt[:4]).sum(axis=1), 1.0, atol=1e-9)
+    assert model.n_hard_iter_ <= 2 and len(model.history_) == model.n_hard_iter_ + 2
