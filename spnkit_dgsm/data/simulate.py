@@ -54,6 +54,10 @@ DEFAULT_OPTIONS: dict = {
     "pose_noise_theta": 0.15,  # degrees
     "scan_max_range": 10.0,  # cap of the 360-degree virtual scan per place
     "robot_radius": 0.28,
+    # quarter turns (counterclockwise) of each floor's map frame. None: half of the floors are
+    # turned by 180 degrees (corridors keep the building axis); e.g. [0, 1, 2, 3] makes the
+    # corridors of some floors run north-south, much harder for map-frame models
+    "floor_turns": None,
 }
 
 _NOVEL_PLAN = ("kitchen", "meeting_room", "large_meeting_room", "elevator", "living_room",
@@ -335,7 +339,7 @@ class _Plan:
         t = 0.12  # inner wall thickness
         to = 0.2  # outer wall thickness
         fillers = ["closed"] * int(rng.integers(3, 6)) + ["open"] * int(rng.integers(1, 3)) + \
-            ["stub"] * int(rng.integers(1, 3)) + ["alcove"] * int(rng.integers(0, 2))
+            ["stub"] * int(rng.integers(2, 4)) + ["alcove"] * int(rng.integers(0, 2))
         cats = list(visited) + fillers
         rng.shuffle(cats)
         north: list[str] = []
@@ -615,7 +619,7 @@ def _plan_path(plan: _Plan, nav_free: np.ndarray, clearance: np.ndarray, m: Grid
         if room.visited:
             events.append(((door[0] + door[2]) / 2, ("room", room, door)))
     for s in plan.stubs:
-        if s[3] - s[1] > 2.0 and rng.random() < 0.6:
+        if max(s[3] - s[1], s[2] - s[0]) > 2.0 and rng.random() < 0.85:
             events.append(((s[0] + s[2]) / 2, ("stub", s)))
     events.sort(key=lambda e: e[0])
     wps.append(corridor_point(x0 + 0.6))
@@ -873,8 +877,13 @@ def simulate_building(floors: int = 4, seed: int = 0, progress: bool = False,
     root = np.random.default_rng(np.random.SeedSequence([int(seed), 7031]))
     seeds = root.integers(0, 2**63 - 1, size=floors)
     novel = _novel_plan(floors, opts["novel_rooms"])
-    # each floor's SLAM frame has its own orientation: corridors run east-west or north-south
-    turns = np.resize(root.permutation(4), floors)
+    # each floor's SLAM frame starts where its robot started: 0 or 180 degrees from the building
+    turns = np.resize(root.permutation([0, 2, 0, 2]), floors)
+    if opts["floor_turns"] is not None:
+        turns = np.asarray(opts["floor_turns"], dtype=int)
+        if turns.shape != (floors,):
+            raise ValueError(f"floor_turns must give one quarter-turn count per floor ({floors}), "
+                             f"got {opts['floor_turns']!r}")
     bar = None
     if progress:
         from tqdm.auto import tqdm
