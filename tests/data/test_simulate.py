@@ -125,3 +125,20 @@ def test_bad_options_are_rejected():
         simulate(floors=1, wall_colour="red")
     with pytest.raises(ValueError, match="novel room kind"):
         simulate(floors=1, novel_rooms=[["garage"]])
+
+
+def test_quarter_turned_floor_is_consistent_with_its_map(tmp_path, small_options):
+    from spnkit_dgsm.data import simulate_building
+
+    opts = {**small_options, "novel_rooms": [["kitchen"]]}
+    b = simulate_building(floors=1, seed=2, floor_turns=[1], **opts)
+    ds = b.dataset
+    # the corridor of an unturned floor runs east-west; turned by 90 degrees it runs north-south
+    corr = ds.label == "corridor"
+    assert np.ptp(ds.y[corr]) > 3 * np.ptp(ds.x[corr])
+    written = write_building(b, tmp_path)
+    back = from_ros_map(written["maps"][0], written["places"][0])
+    both = (back.polar > 0) & (ds.polar > 0)
+    assert (back.polar[both] == ds.polar[both]).mean() > 0.97
+    # the final map knows more than the map at the time of each place, but mostly agrees
+    assert np.median(np.abs(back.scan - ds.scan)) < 0.05
