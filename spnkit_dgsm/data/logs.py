@@ -215,8 +215,15 @@ def read_bag(path, scan_topic: str | None = None, pose_topic: str | None = None,
 
 
 def write_bag(path, scans: list[LaserScan], ros_version: int = 2, scan_topic: str = "/scan",
-              odom_topic: str = "/odom", frame_id: str = "base_laser") -> Path:
-    """Write scans (LaserScan) and their poses (Odometry) to a ROS 1 ``.bag`` or ROS 2 bag."""
+              odom_topic: str = "/odom", frame_id: str = "base_laser",
+              poses: str = "odom") -> Path:
+    """Write scans (LaserScan) and their poses to a ROS 1 ``.bag`` or ROS 2 bag.
+
+    ``poses="odom"`` writes ``nav_msgs/Odometry`` (laser frame = robot frame);
+    ``poses="tf"`` writes ``/tf`` odom -> base_link and ``/tf_static`` base_link -> laser.
+    """
+    if poses not in ("odom", "tf"):
+        raise ValueError(f"poses must be 'odom' or 'tf', got {poses!r}")
     from rosbags.typesys import Stores, get_typestore
 
     path = Path(path)
@@ -228,6 +235,11 @@ def write_bag(path, scans: list[LaserScan], ros_version: int = 2, scan_topic: st
     Point, Quat = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
     Twist, TwistCov = T["geometry_msgs/msg/Twist"], T["geometry_msgs/msg/TwistWithCovariance"]
     Vec = T["geometry_msgs/msg/Vector3"]
+    def transform(t: float, parent: str, child: str, x: float, y: float, th: float):
+        q = Quat(x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2))
+        Stamped, Transform = T["geometry_msgs/msg/TransformStamped"], T["geometry_msgs/msg/Transform"]
+        return Stamped(header=header(t, parent), child_frame_id=child,
+                       transform=Transform(translation=Vec(x=x, y=y, z=0.0), rotation=q))
 
     def header(t: float, frame: str):
         sec = math.floor(t)
@@ -248,10 +260,26 @@ def write_bag(path, scans: list[LaserScan], ros_version: int = 2, scan_topic: st
         ser = store.serialize_ros1
     with writer:
         cs = writer.add_connection(scan_topic, Scan.__msgtype__, typestore=store)
-        co = writer.add_connection(odom_topic, Odom.__msgtype__, typestore=store)
+        if poses == "tf":
+            if "tf2_msgs/msg/TFMessage" not in T:
+                raise ValueError("this ROS type store has no tf2_msgs/TFMessage; use poses='odom'")
+            TFMsg = T["tf2_msgs/msg/TFMessage"]
+            ct = writer.add_connection("/tf", TFMsg.__msgtype__, typestore=store)
+            cst = writer.add_connection("/tf_static", TFMsg.__msgtype__, typestore=store)
+            t0 = scans[0].time if scans else 0.0
+            static = TFMsg(transforms=[transform(t0, "base_link", frame_id, 0.0, 0.0, 0.0)])
+            writer.write(cst, round(t0 * 1e9), ser(static, TFMsg.__msgtype__))
+        else:
+            co = writer.add_connection(odom_topic, Odom.__msgtype__, typestore=store)
         for s in scans:
             ns = round(s.time * 1e9)
             x, y, th = s.pose
+            if poses == "tf":
+                tfm = TFMsg(transforms=[transform(s.time, "odom", "base_link", x, y, th)])
+                writer.write(ct, ns, ser(tfm, TFMsg.__msgtype__))
+                writer.write(cs, ns + 1, ser(_scan_msg(Scan, header(s.time, frame_id), s),
+                                             Scan.__msgtype__))
+                continue
             q = Quat(x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2))
             odom = Odom(header=header(s.time, "odom"), child_frame_id="base_link",
                         pose=PoseCov(pose=Pose(position=Point(x=x, y=y, z=0.0), orientation=q),
@@ -260,15 +288,18 @@ def write_bag(path, scans: list[LaserScan], ros_version: int = 2, scan_topic: st
                                                    angular=Vec(x=0.0, y=0.0, z=0.0)),
                                        covariance=np.zeros(36)))
             writer.write(co, ns, ser(odom, Odom.__msgtype__))
-            a = np.asarray(s.angles)
-            r = np.where(np.isfinite(s.ranges), s.ranges, s.max_range + 1.0).astype(np.float32)
-            msg = Scan(header=header(s.time, frame_id), angle_min=float(a[0]),
-                       angle_max=float(a[-1]), angle_increment=float(a[1] - a[0]),
-                       time_increment=0.0, scan_time=0.1, range_min=0.05,
-                       range_max=float(s.max_range), ranges=r,
-                       intensities=np.zeros(0, np.float32))
-            writer.write(cs, ns + 1, ser(msg, Scan.__msgtype__))
+            writer.write(cs, ns + 1, ser(_scan_msg(Scan, header(s.time, frame_id), s),
+                                         Scan.__msgtype__))
     return path
+
+
+def _scan_msg(Scan, header, s: LaserScan):
+    a = np.asarray(s.angles)
+    r = np.where(np.isfinite(s.ranges), s.ranges, s.max_range + 1.0).astype(np.float32)
+    return Scan(header=header, angle_min=float(a[0]), angle_max=float(a[-1]),
+                angle_increment=float(a[1] - a[0]), time_increment=0.0, scan_time=0.1,
+                range_min=0.05, range_max=float(s.max_range), ranges=r,
+                intensities=np.zeros(0, np.float32))
 
 
 # --------------------------------------------------------------------------- logs -> data

@@ -68,10 +68,10 @@ def test_log_without_scans_is_an_error(tmp_path):
         read_carmen(tmp_path / "odom.log")
 
 
-@pytest.mark.parametrize("version", [1, 2])
-def test_rosbag_grids_match_map(tmp_path, room_map, scans, version):
+@pytest.mark.parametrize("version,poses", [(1, "odom"), (2, "odom"), (2, "tf")])
+def test_rosbag_grids_match_map(tmp_path, room_map, scans, version, poses):
     bag = tmp_path / ("run.bag" if version == 1 else "run_bag")
-    write_bag(bag, scans, ros_version=version)
+    write_bag(bag, scans, ros_version=version, poses=poses)
     ds = from_log(bag, place_step=1.0)
     assert len(ds) >= 7
     np.testing.assert_allclose(ds.x[0], scans[0].pose[0], atol=1e-6)
