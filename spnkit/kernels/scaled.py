@@ -164,53 +164,127 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                         for b in range(nb):
                             A1[k, b] = -1.0
                             AI[k, b] = 0
-                for j in range(C):
-                    e = e0 + j
-                    c = ch[e]
-                    # child row into prow (mrowual products computed from their children)
-                    rc = mrow[c]
-                    if rc >= 0:
-                        for b in range(nb):
-                            prow[b] = M[rc, b]
-                    else:
-                        f0 = ptr[c]
-                        f1 = ptr[c + 1]
-                        c0 = mrow[ch[f0]]
-                        if f1 - f0 == 2:
-                            c1 = mrow[ch[f0 + 1]]
-                            for b in range(nb):
-                                prow[b] = M[c0, b] * M[c1, b]
+                if nb == 1:
+                    # one row: plain scalar code (no per-edge vector-loop set-up)
+                    for j in range(C):
+                        e = e0 + j
+                        c = ch[e]
+                        rc = mrow[c]
+                        if rc >= 0:
+                            x = M[rc, 0]
                         else:
+                            f0 = ptr[c]
+                            x = M[mrow[ch[f0]], 0]
+                            for f in range(f0 + 1, ptr[c + 1]):
+                                x *= M[mrow[ch[f]], 0]
+                        if multi:
+                            x *= FAC[egrp[e], 0]
+                        for k in range(K):
+                            t = wlin[e0 + k * C + j] * x
+                            if maxmode:
+                                A0[k, 0] = max(A0[k, 0], t)
+                            else:
+                                A0[k, 0] += t
+                            if rec:
+                                cr = t if weighted else x
+                                if cr > A1[k, 0]:
+                                    A1[k, 0] = cr
+                                    AI[k, 0] = j
+                else:
+                    for j in range(C):
+                        e = e0 + j
+                        c = ch[e]
+                        # child row into prow (mrowual products computed from their children)
+                        rc = mrow[c]
+                        if rc >= 0:
                             for b in range(nb):
-                                prow[b] = M[c0, b]
-                            for f in range(f0 + 1, f1):
-                                c1 = mrow[ch[f]]
+                                prow[b] = M[rc, b]
+                        else:
+                            f0 = ptr[c]
+                            f1 = ptr[c + 1]
+                            c0 = mrow[ch[f0]]
+                            if f1 - f0 == 2:
+                                c1 = mrow[ch[f0 + 1]]
                                 for b in range(nb):
-                                    prow[b] *= M[c1, b]
-                    if multi:
-                        h = egrp[e]
-                        for b in range(nb):
-                            prow[b] *= FAC[h, b]
-                    for k in range(K):
-                        w = wlin[e0 + k * C + j]
-                        if rec:
+                                    prow[b] = M[c0, b] * M[c1, b]
+                            else:
+                                for b in range(nb):
+                                    prow[b] = M[c0, b]
+                                for f in range(f0 + 1, f1):
+                                    c1 = mrow[ch[f]]
+                                    for b in range(nb):
+                                        prow[b] *= M[c1, b]
+                        if multi:
+                            h = egrp[e]
                             for b in range(nb):
-                                x = prow[b]
-                                t = w * x
-                                if maxmode:
-                                    A0[k, b] = max(A0[k, b], t)
-                                else:
-                                    A0[k, b] += t
-                                crit = t if weighted else x
-                                if crit > A1[k, b]:
-                                    A1[k, b] = crit
-                                    AI[k, b] = j
-                        elif maxmode:
-                            for b in range(nb):
-                                A0[k, b] = max(A0[k, b], w * prow[b])
-                        else:
-                            for b in range(nb):
-                                A0[k, b] += w * prow[b]
+                                prow[b] *= FAC[h, b]
+                        k4 = 0
+                        if not rec and not maxmode:
+                            # four sums at a time: one pass over the child row feeds 4 rows
+                            while k4 + 4 <= K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                w1 = wlin[e0 + (k4 + 1) * C + j]
+                                w2 = wlin[e0 + (k4 + 2) * C + j]
+                                w3 = wlin[e0 + (k4 + 3) * C + j]
+                                for b in range(nb):
+                                    x = prow[b]
+                                    A0[k4, b] += w0 * x
+                                    A0[k4 + 1, b] += w1 * x
+                                    A0[k4 + 2, b] += w2 * x
+                                    A0[k4 + 3, b] += w3 * x
+                                k4 += 4
+                        elif rec:
+                            # four sums at a time, tracking each sum's best child (MPE, hard EM)
+                            while k4 + 4 <= K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                w1 = wlin[e0 + (k4 + 1) * C + j]
+                                w2 = wlin[e0 + (k4 + 2) * C + j]
+                                w3 = wlin[e0 + (k4 + 3) * C + j]
+                                c0 = w0 if weighted else 1.0
+                                c1 = w1 if weighted else 1.0
+                                c2 = w2 if weighted else 1.0
+                                c3 = w3 if weighted else 1.0
+                                for q in range(4):
+                                    wq = (w0, w1, w2, w3)[q]
+                                    cq = (c0, c1, c2, c3)[q]
+                                    kq = k4 + q
+                                    if maxmode:
+                                        for b in range(nb):
+                                            x = prow[b]
+                                            A0[kq, b] = max(A0[kq, b], wq * x)
+                                            cr = cq * x
+                                            better = cr > A1[kq, b]
+                                            A1[kq, b] = cr if better else A1[kq, b]
+                                            AI[kq, b] = j if better else AI[kq, b]
+                                    else:
+                                        for b in range(nb):
+                                            x = prow[b]
+                                            A0[kq, b] += wq * x
+                                            cr = cq * x
+                                            better = cr > A1[kq, b]
+                                            A1[kq, b] = cr if better else A1[kq, b]
+                                            AI[kq, b] = j if better else AI[kq, b]
+                                k4 += 4
+                        for k in range(k4, K):
+                            w = wlin[e0 + k * C + j]
+                            if rec:
+                                for b in range(nb):
+                                    x = prow[b]
+                                    t = w * x
+                                    if maxmode:
+                                        A0[k, b] = max(A0[k, b], t)
+                                    else:
+                                        A0[k, b] += t
+                                    crit = t if weighted else x
+                                    if crit > A1[k, b]:
+                                        A1[k, b] = crit
+                                        AI[k, b] = j
+                            elif maxmode:
+                                for b in range(nb):
+                                    A0[k, b] = max(A0[k, b], w * prow[b])
+                            else:
+                                for b in range(nb):
+                                    A0[k, b] += w * prow[b]
                 for k in range(K):
                     n = bn0 + k
                     rn = mrow[n]
