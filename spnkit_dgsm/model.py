@@ -362,23 +362,28 @@ class DGSM:
         X = self.network_.sample(n, evidence=evidence, seed=seed)
         return X[:, :N_CELLS].reshape(n, N_RINGS, N_ANGLES).astype(np.int8)
 
-    def cell_marginals(self, polar: Any) -> np.ndarray:
-        """P(x_cell = s | observed cells) for every missing cell: (N, 21, 56, 3).
+    def cell_marginals(self, polar: Any, chunk: int = 64) -> np.ndarray:
+        """P(x_cell = s | observed cells) for every cell: (N, 21, 56, 3).
 
-        Observed cells get a one-hot row. Uses the derivative pass: one upward and one
-        backward pass for all cells at once.
+        Observed cells get a one-hot row. One upward and one backward (derivative) pass
+        give all cells at once: for a missing cell the indicator lambda[x=s] is 1 and
+        P(x = s | e) = d log S / d lambda[x=s].
         """
         self._check_fitted()
         grids = check_polar(polar, allow_missing=True)
         net = self.network_
-        post = net.cell_posteriors(self._rows(grids)) if hasattr(net, "cell_posteriors") else None
-        if post is None:
-            post = np.stack(
-                [net.posterior(self._rows(grids), v) for v in range(N_CELLS)], axis=1
-            )
-        post = np.asarray(post)[:, :N_CELLS, :N_STATES].reshape(
-            grids.shape[0], N_RINGS, N_ANGLES, N_STATES
-        )
+        ind = np.flatnonzero((net.leaf_state >= 0) & (net.leaf_var < N_CELLS))
+        var, state = net.leaf_var[ind], net.leaf_state[ind]
+        n = grids.shape[0]
+        post = np.zeros((n, N_CELLS, N_STATES))
+        for lo in range(0, n, chunk):
+            rows = self._rows(grids[lo : lo + chunk])
+            with np.errstate(over="ignore", invalid="ignore"):
+                d = np.exp(net.log_derivatives(rows)[:, ind])
+            post[lo : lo + chunk, var, state] = np.nan_to_num(d)
+        post = post.reshape(n, N_RINGS, N_ANGLES, N_STATES)
+        total = post.sum(axis=-1, keepdims=True)
+        post = np.where(total > 0, post / np.where(total > 0, total, 1), 1.0 / N_STATES)
         observed = grids >= 0
         onehot = np.eye(N_STATES)[np.clip(grids, 0, None)]
         return np.where(observed[..., None], onehot, post)

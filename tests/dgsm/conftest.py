@@ -9,8 +9,8 @@ from spnkit_dgsm import DGSM
 
 CLASSES = ("corridor", "doorway", "small_office", "large_office")
 #: a smaller structure for tests that only need a network, not a good model
-SMALL = dict(views=4, view_mixtures=2, view_top_sums=3, class_decompositions=1,
-             class_subsets=2, class_mixtures=2)
+SMALL = {"views": 4, "view_mixtures": 2, "view_top_sums": 3, "class_decompositions": 1,
+             "class_subsets": 2, "class_mixtures": 2}
 
 
 def toy_grid(kind: str, rng: np.random.Generator, noise: float = 0.03) -> np.ndarray:

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from spnkit_dgsm import DGSM
-from spnkit_dgsm.model import N_CELLS
 
 from .conftest import CLASSES, SMALL, toy_grid
 
@@ -48,7 +47,7 @@ def test_score_samples_is_log_of_the_sum_over_classes(small_model, toy_data):
     np.testing.assert_allclose(
         small_model.score_samples(Xt[:5]), np.logaddexp.reduce(joint, axis=1), rtol=1e-6
     )
-    proba, log_px = small_model.classify_and_score(Xt[:5])
+    proba, _log_px = small_model.classify_and_score(Xt[:5])
     np.testing.assert_allclose(proba, small_model.predict_proba(Xt[:5]), atol=1e-6)
 
 
@@ -156,3 +155,19 @@ def test_default_structure_gives_each_class_its_own_view_networks(toy_data):
             assert not sums[i] & sums[j], "class sub-networks share sum nodes"
     np.testing.assert_allclose(model.predict_proba(Xt[:4]).sum(axis=1), 1.0, atol=1e-9)
     assert model.n_hard_iter_ <= 2 and len(model.history_) == model.n_hard_iter_ + 2
+
+
+def test_cell_marginals_match_posterior_of_each_cell(small_model, toy_data):
+    _, (Xt, _) = toy_data
+    masked = Xt[:2].copy()
+    masked[:, :, 10:24] = -1
+    marg = small_model.cell_marginals(masked)
+    assert marg.shape == (2, 21, 56, 3)
+    np.testing.assert_allclose(marg.sum(axis=-1), 1.0, atol=1e-6)
+    rows = small_model._rows(masked)
+    for r, a in [(0, 10), (5, 17), (20, 23)]:
+        v = r * 56 + a
+        expect = small_model.network_.posterior(rows, v)  # K upward passes, no derivatives
+        np.testing.assert_allclose(marg[:, r, a], expect, atol=1e-4)
+    observed = masked >= 0
+    assert np.all(marg[observed].max(axis=-1) == 1.0)
