@@ -624,7 +624,7 @@ class CompiledSPN:
         leaf_of = np.full((nr, max(self.num_vars, 1)), -1, dtype=np.int32)
         val = np.empty(nr, dtype=np.float64)
         flag = np.zeros(nr, dtype=np.int32)
-        counts = np.zeros((T, max(self._weights.size, 1)), dtype=np.float64)
+        counts = np.zeros((T, max(self._weights.size, 1) if do_counts else 1), dtype=np.float64)
         if method_code == 0:
             ws = self._scaled_ws(T, B)
             V = np.zeros((1, 1, 1))
@@ -643,7 +643,8 @@ class CompiledSPN:
                    self.group_ptr, self._gin_ptr, self._gin, self._gdense, self._egrp,
                    self._mrow, self.node_grp, V, *ws,
                    arg, stack, out, leaf_of, val, flag, counts)
-        counts = counts.sum(axis=0)[: self._weights.size]
+        counts = (counts.sum(axis=0)[: self._weights.size] if do_counts
+                  else np.zeros(self._weights.size))
         redo = np.flatnonzero(flag)
         if redo.size:
             o2, lo2, v2, c2 = self._mpe_call(np.ascontiguousarray(Xc[redo]),
