@@ -14,8 +14,11 @@ from .grid import (
     polar_from_map,
     virtual_scan,
 )
+from .logs import LaserScan, from_log, read_bag, read_carmen
 from .mapping import OccupancyMapper
+from .rosmap import read_ros_map, write_ros_map
 from .simulate import GENERATOR_VERSION, simulate, simulate_building
+from .sources import default_dataset, from_ros_map, write_building
 
 __all__ = [
     "ANGLE_EDGES",
@@ -29,16 +32,20 @@ __all__ = [
     "RING_EDGES",
     "Dataset",
     "GridMap",
+    "LaserScan",
     "OccupancyMapper",
     "cartesian_from_map",
+    "default_dataset",
+    "from_log",
+    "from_ros_map",
     "local_grids",
     "polar_from_map",
+    "read_bag",
+    "read_carmen",
+    "read_ros_map",
     "simulate",
     "simulate_building",
     "virtual_scan",
+    "write_building",
+    "write_ros_map",
 ]
-
-from .rosmap import read_ros_map, write_ros_map
-from .sources import default_dataset, from_ros_map, write_building
-
-__all__ += ["default_dataset", "from_ros_map", "read_ros_map", "write_building", "write_ros_map"]
