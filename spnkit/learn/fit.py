@@ -89,6 +89,7 @@ def fit(
     checkpoint: str | None = None,
     checkpoint_every: int = 1,
     resume: bool | str = False,
+    client: Any = None,
 ) -> FitHistory:
     """Train ``net`` in place and return its :class:`FitHistory`.
 
@@ -147,6 +148,10 @@ def fit(
             start fresh) or a checkpoint directory (must exist): continue an
             interrupted run (same options) from its state; ``max_iter`` counts all
             updates, before and after the interruption.
+        client: a ``distributed.Client``: run the E steps on its Dask workers
+            (``X`` then is a Dask array chunked by rows, a list of ``.npy`` paths or
+            a Dask bag of row arrays); hard and soft EM only. See
+            :mod:`spnkit.distributed`.
 
     Raises:
         ValueError / TypeError: empty data, wrong number of variables, states out
@@ -194,7 +199,18 @@ def fit(
             raise ValueError(f"class_var: expected a variable index < "
                              f"{_netops.num_vars(net)}, got {class_var}")
 
-    source = as_source(X)
+    engine, own_engine = None, False
+    if client is not None:
+        if method == "gradient":
+            raise ValueError("client: distributed training supports method='hard_em' and "
+                             "'soft_em', got method='gradient'")
+        from ..distributed.fit import ClusterStats
+
+        engine = client if isinstance(client, ClusterStats) else ClusterStats(client, net, X)
+        own_engine = engine is not client
+        source = None
+    else:
+        source = as_source(X)
     rng = np.random.default_rng(seed)
     state: dict[str, Any] = {"iteration": 0, "accum": None, "adam": None}
     history = FitHistory(method=method)
@@ -238,6 +254,8 @@ def fit(
                 tot += float(np.sum(_conditional_ll(net, chunk, class_var)))
                 n += len(chunk)
             return tot / n
+        if engine is not None:
+            return engine.mean_loglik(net)
         tot, n = 0.0, 0
         for chunk in source.chunks(chunk_size):
             chunk = _netops.check_data(net, chunk)
@@ -278,7 +296,10 @@ def fit(
                                 learning_rate, batch_size, betas, chunk_size)
             else:
                 stats = None
-                for chunk in source.chunks(chunk_size):
+                if engine is not None:
+                    stats = engine.e_step(net, hard=hard, upward=upward, weighted=weighted,
+                                          learn_leaves=learn_leaves)
+                for chunk in (source.chunks(chunk_size) if engine is None else ()):
                     st = e_step(net, chunk, hard=hard, upward=upward, weighted=weighted,
                                 learn_leaves=learn_leaves)
                     stats = st if stats is None else stats + st
@@ -328,6 +349,8 @@ def fit(
     finally:
         if bar is not None:
             bar.close()
+        if own_engine:
+            engine.close()
     history.n_iter = state["iteration"]
     history.converged = stopped_by == "tol"
     history.stopped_by = stopped_by
