@@ -295,12 +295,13 @@ class CompiledSPN:
 
     def _compute_depth(self) -> int:
         N = self.kind.shape[0]
-        d = np.zeros(N, dtype=np.int64)
-        ptr, ch = self.child_ptr, self.child_idx
+        d = [0] * N
+        ptr, ch = self.child_ptr.tolist(), self.child_idx.tolist()
         for n in range(N):  # children precede parents
-            if ptr[n + 1] > ptr[n]:
-                d[n] = 1 + d[ch[ptr[n]:ptr[n + 1]]].max()
-        return int(d[-1]) if N else 0
+            e0, e1 = ptr[n], ptr[n + 1]
+            if e1 > e0:
+                d[n] = 1 + max(d[c] for c in ch[e0:e1])
+        return d[-1] if N else 0
 
     def _set_sum_weights(self, w: np.ndarray) -> None:
         E = self.child_idx.shape[0]

@@ -265,12 +265,19 @@ def load(path: str | os.PathLike, leaf_types: dict[str, type] | None = None) -> 
                     built.append(Product(kids, name=name))
             else:
                 raise ModelFileError(f"{path}: corrupt model file (node kind {k})")
-        report = validate(built[-1])
-        if report.num_nodes != N:
+        reach = [False] * N
+        reach[N - 1] = True
+        ptr_l, ch_l = ptr.tolist(), ch.tolist()
+        for n in range(N - 1, -1, -1):
+            if reach[n]:
+                for c in ch_l[ptr_l[n]:ptr_l[n + 1]]:
+                    reach[c] = True
+        if not all(reach):
             raise ModelFileError(
-                f"{path}: corrupt model file ({N - report.num_nodes} nodes unreachable "
-                "from the root)"
+                f"{path}: corrupt model file ({N - sum(reach)} nodes unreachable from the root)"
             )
+        # children precede parents and all nodes are reachable: a topological order
+        report = validate(built[-1], _order=built)
     except ModelFileError:
         raise
     except InvalidStructureError as exc:

@@ -585,32 +585,31 @@ def topological_order(root: Node) -> list[Node]:
     if not isinstance(root, Node):
         raise TypeError(f"expected a spnkit Node as root, got {type(root).__name__}")
     order: list[Node] = []
-    state: dict[int, int] = {}  # id -> 1 visiting, 2 done
-    stack: list[tuple[Node, int]] = [(root, 0)]
+    state: dict[int, int] = {}  # id -> 1 expanded (on the current path), 2 done
+    get = state.get
+    stack: list[Node] = [root]
+    push = stack.append
     while stack:
-        node, i = stack.pop()
+        node = stack[-1]
         nid = id(node)
-        if i == 0:
-            st = state.get(nid)
-            if st == 2:
-                continue
-            if st == 1:
-                raise InvalidStructureError(f"cycle: {node.label()} is its own descendant")
+        st = get(nid)
+        if st is None:
             state[nid] = 1
-        ch = node.children
-        if i < len(ch):
-            stack.append((node, i + 1))
-            c = ch[i]
-            cs = state.get(id(c))
-            if cs == 1:
-                raise InvalidStructureError(
-                    f"cycle: {c.label()} is reachable from its descendant {node.label()}"
-                )
-            if cs is None:
-                stack.append((c, 0))
+            ch = node.children
+            for i in range(len(ch) - 1, -1, -1):
+                c = ch[i]
+                cs = get(id(c))
+                if cs is None:
+                    push(c)
+                elif cs == 1:
+                    raise InvalidStructureError(
+                        f"cycle: {c.label()} is reachable from its descendant {node.label()}"
+                    )
         else:
-            state[nid] = 2
-            order.append(node)
+            stack.pop()
+            if st == 1:
+                state[nid] = 2
+                order.append(node)
     return order
 
 

@@ -134,15 +134,19 @@ def _check_product(node: Product) -> None:
         acc |= c.scope_mask
 
 
-def validate(root: Node, normalize: bool = False) -> ValidityReport:
+def validate(
+    root: Node, normalize: bool = False, _order: list[Node] | None = None
+) -> ValidityReport:
     """Check that ``root`` is a valid SPN; raise :class:`InvalidStructureError` if not.
 
     Checks acyclicity, non-empty scopes, completeness of sums, decomposability of
     products, sum weights (finite, non-negative, summing to 1 unless ``normalize``),
     leaf parameters (``Leaf.check_params``), and that every variable is used with one
     value type (categorical or real) and a consistent number of states.
+    (``_order``: an already known topological order of exactly the nodes reachable
+    from ``root``, root last; internal, used when loading model files.)
     """
-    order = topological_order(root)
+    order = topological_order(root) if _order is None else _order
     n_sum = n_prod = n_leaf = n_edges = n_det = 0
     var_kinds: dict[int, str] = {}
     var_states: dict[int, int | None] = {}
