@@ -33,7 +33,7 @@ __all__ = [
     "simulate_building",
 ]
 
-GENERATOR_VERSION = "1.0"
+GENERATOR_VERSION = "1.1"
 
 DEFAULT_OPTIONS: dict = {
     "resolution": 0.05,
