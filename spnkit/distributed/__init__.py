@@ -17,13 +17,16 @@ from .inference import (
     posterior_dask,
     scatter_network,
 )
+from .pipeline import map_to_npz, npz_array
 
 __all__ = [
     "ClusterStats",
     "fit_distributed",
     "log_likelihood_dask",
+    "map_to_npz",
     "mpe_dask",
     "novelty_dask",
+    "npz_array",
     "posterior_dask",
     "scatter_network",
 ]
