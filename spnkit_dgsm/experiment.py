@@ -39,6 +39,12 @@ class ProtocolOptions:
     mask_bins: int = 14
     progress: bool = True
     novelty_quantile: float = 0.05
+    #: also run slow completion plugins (the DCGAN) with these factory options
+    gan: bool = False
+    gan_options: dict[str, Any] = field(
+        default_factory=lambda: {"width": 16, "epochs": 20, "steps": 200}
+    )
+    gan_max_test: int | None = 200
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -147,7 +153,9 @@ def _baselines_fold(train, test, novel, masks, opts: ProtocolOptions, fold: int)
         else []
     )
     out["completion"] = baselines.run_completion_baselines(
-        train, test, masks, seed=seed, quick=opts.quick
+        train, test, masks, seed=seed, quick=opts.quick, include_slow=opts.gan,
+        method_options={"dcgan": dict(opts.gan_options)} if opts.gan else None,
+        max_test=opts.gan_max_test if opts.gan else None,
     )
     return out
 

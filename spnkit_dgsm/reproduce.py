@@ -55,6 +55,7 @@ def reproduce(
     cache_dir: str | Path | None = None,
     max_iter: int | None = None,
     progress: bool = True,
+    gan: bool = False,
 ) -> dict[str, Any]:
     """Run the protocol and write the report; returns the summary dict."""
     from .data import default_dataset
@@ -73,7 +74,8 @@ def reproduce(
     if max_iter is not None:
         params["max_iter"] = max_iter
     opts = ProtocolOptions(
-        seed=seed, quick=quick, baselines=baselines, model_params=params, progress=progress
+        seed=seed, quick=quick, baselines=baselines, model_params=params, progress=progress,
+        gan=gan,
     )
     summary = run_protocol(dataset, opts)
     counts = {}
@@ -108,6 +110,9 @@ def add_command(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-iter", type=int, default=None, help="hard-EM iterations cap")
     p.add_argument("--no-baselines", action="store_true", help="DGSM only")
+    p.add_argument("--with-gan", action="store_true",
+                   help="also train the DCGAN completion baseline (plugins/spnkit-dcgan, needs "
+                        "torch==2.13.0; reduced width 16; adds several minutes per fold)")
     p.add_argument("--cache-dir", help="where the simulated data set is cached")
     p.set_defaults(func=_run_cli)
 
@@ -123,6 +128,7 @@ def _run_cli(args) -> int:
         cache_dir=args.cache_dir,
         max_iter=args.max_iter,
         progress=True,
+        gan=args.with_gan,
     )
     cls = summary["classification"]["DGSM"]
     print(f"DGSM classification rate: {100 * cls[0]:.1f} ± {100 * cls[1]:.1f} %")

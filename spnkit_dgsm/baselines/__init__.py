@@ -11,27 +11,39 @@ The report calls three functions, each returning JSON-serialisable rows:
 and :func:`make_view_masks` gives the paper's 90-degree view masks for every method.
 """
 
-from .classify import (
-    KNOWN_CLASSES,
-    NOVEL_CLASSES,
-    classification_rate,
-    dataset_features,
-    polar_spectrum,
-    run_classification_baselines,
-    run_novelty_baselines,
-)
-from .completion import (
-    KNNCompletion,
-    ModeCompletion,
-    apply_mask,
-    check_completion,
-    completion_accuracy,
-    make_edge_square_masks,
-    make_view_masks,
-    run_completion_baselines,
-)
-from .features import feature_names, geometric_features
-from .registry import CompletionBaseline, completion_baselines
+from importlib import import_module
+
+# Names are imported on first use: registering the baselines plugin (done whenever
+# spnkit builds its plugin registry) must not pay for importing scikit-learn.
+_EXPORTS = {
+    "KNOWN_CLASSES": "classify",
+    "NOVEL_CLASSES": "classify",
+    "classification_rate": "classify",
+    "dataset_features": "classify",
+    "polar_spectrum": "classify",
+    "run_classification_baselines": "classify",
+    "run_novelty_baselines": "classify",
+    "KNNCompletion": "completion",
+    "ModeCompletion": "completion",
+    "apply_mask": "completion",
+    "check_completion": "completion",
+    "completion_accuracy": "completion",
+    "make_edge_square_masks": "completion",
+    "make_view_masks": "completion",
+    "run_completion_baselines": "completion",
+    "feature_names": "features",
+    "geometric_features": "features",
+    "CompletionBaseline": "registry",
+    "completion_baselines": "registry",
+}
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(f"{__name__}.{module}"), name)
+
 
 __all__ = [
     "KNOWN_CLASSES",
