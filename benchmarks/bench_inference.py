@@ -187,6 +187,17 @@ def main() -> None:
             ll[f"{name}, batch {bs}"] = median_rate(lambda xb=xb: net.log_likelihood(xb), bs,
                                                     reps)
     res["ll_samples_per_s"] = ll
+    # CPU time per sample (all threads): robust to other processes sharing the cores
+    cpu = {}
+    for name, data in X.items():
+        net.log_likelihood(data)
+        c0, w0 = time.process_time(), time.perf_counter()
+        for _ in range(3):
+            net.log_likelihood(data)
+        cpu[name] = (time.process_time() - c0) / (3 * len(data))
+        res.setdefault("ll_wall_s_per_sample_1024", {})[name] = (time.perf_counter() - w0) / (
+            3 * len(data))
+    res["ll_cpu_s_per_sample_1024"] = cpu
     mpe = {}
     miss = random_grids(64, seed=2, missing=0.25)
     for bs in (1, 64):
@@ -196,6 +207,10 @@ def main() -> None:
             mpe[f"upward={up}, batch {bs}"] = 1000.0 / r
     res["mpe_ms_per_grid"] = mpe
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    try:
+        res["load_average"] = os.getloadavg()
+    except OSError:  # pragma: no cover
+        pass
     er = exp_rate()
     res["numpy_exp_per_s_1core"] = er
     res["numpy_matmul_gflops"] = matmul_gflops()
@@ -215,10 +230,14 @@ def main() -> None:
     print(f"build {res['build_s']:.2f} s, validate {res['validate_s']:.2f} s, compile (layout) "
           f"{res['compile_layout_s']:.2f} s, kernel JIT cold {res['jit_cold_s']:.1f} s, "
           f"cached start-up (import+load+first query) {res['startup_cached_s']:.2f} s")
-    print(f"cores {cores}, numba threads {res['numba_threads']}")
+    print(f"cores {cores}, numba threads {res['numba_threads']}, load average "
+          f"{res.get('load_average', '?')} (other processes share the cores)")
     print("log-likelihood (samples/s, median):")
     for k, v in ll.items():
         print(f"  {k:<26} {v:>10.0f}")
+    for k, v in cpu.items():
+        print(f"  {k}, batch 1024: {v * 1e6:.1f} CPU-us per sample = {1 / v:.0f} samples per "
+              f"CPU-second ({cores / v:.0f}/s if the {cores} cores were ours alone)")
     print("MPE completion (ms per grid, median):")
     for k, v in mpe.items():
         print(f"  {k:<26} {v:>10.3f}")
