@@ -59,7 +59,8 @@ def _dgsm_fold(
     params = dict(opts.model_params)
     params.setdefault("seed", opts.seed + fold)
     if opts.quick:
-        params.setdefault("max_iter", 15)
+        params.setdefault("max_iter", 10)
+        params.setdefault("refine_iter", 2)
     t0 = time.perf_counter()
     model = DGSM(**params).fit(train.polar, train.label)
     t_fit = time.perf_counter() - t0
