@@ -139,6 +139,16 @@ def _add(*items: tuple[EMStats | None, list[float]]) -> tuple[EMStats | None, li
 
 
 # ---------------------------------------------------------------- driver side
+def _failures(distributed: Any) -> tuple[type[BaseException], ...]:
+    """Exceptions that mean "a worker or its data was lost", across distributed versions."""
+    import asyncio
+
+    names = [("scheduler", "KilledWorker"), ("comm", "CommClosedError"),
+             ("client", "FutureCancelledError")]
+    found = [getattr(getattr(distributed, mod, None), name, None) for mod, name in names]
+    return tuple(e for e in found if isinstance(e, type)) + (asyncio.CancelledError, OSError)
+
+
 def _is_dask_array(X: Any) -> bool:
     return type(X).__module__.startswith("dask.array") and hasattr(X, "to_delayed")
 
@@ -227,8 +237,7 @@ class ClusterStats:
                     keep.append(futs)
                 stats, chunk_seconds = futs[0].result()
                 del keep
-            except (distributed.scheduler.KilledWorker, distributed.comm.CommClosedError,
-                    distributed.client.FutureCancelledError, OSError) as exc:
+            except _failures(distributed) as exc:
                 last_error = f"{type(exc).__name__}: {exc}"
                 log.warning("distributed E step failed (%s), attempt %d of %d", last_error,
                             attempt + 1, self.retries + 1)
