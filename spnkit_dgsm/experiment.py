@@ -99,6 +99,7 @@ def _dgsm_fold(
         "classes": classes,
         "fit_seconds": t_fit,
         "history": [float(h) for h in model.history_],
+        "n_hard_iter": int(model.n_hard_iter_),
         "classification_rate": rate,
         "per_class_recall": recalls,
         "confusion": cm.astype(float).tolist(),

@@ -215,13 +215,14 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
     figs = {k: v for k, v in figs.items() if v}
     tables = _tables(summary)
     folds = summary["folds"]
-    fold_rows = [["fold", "test floor", "train", "test", "novel", "DGSM fit s", "EM iters",
+    fold_rows = [["fold", "test floor", "train", "test", "novel", "DGSM fit s", "EM iters (hard + soft)",
                   "class. rate %", "AUC", "completion %"]]
     for k, f in enumerate(folds):
         auc = f["novelty"]["auc"]
         fold_rows.append([
             str(k + 1), str(f["floor"]), str(f["n_train"]), str(f["n_test"]), str(f["n_novel"]),
-            f"{f['fit_seconds']:.1f}", str(max(len(f["history"]) - 1, 0)),
+            f"{f['fit_seconds']:.1f}",
+            f"{f['n_hard_iter']} + {max(len(f['history']) - 1 - f['n_hard_iter'], 0)}",
             f"{100 * f['classification_rate']:.1f}", "n/a" if auc is None else f"{auc:.3f}",
             f"{100 * f['completion']['accuracy']:.1f}",
         ])
