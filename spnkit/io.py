@@ -28,6 +28,7 @@ Writes are atomic (temporary file in the same directory, then ``os.replace``).
 
 from __future__ import annotations
 
+import contextlib
 import io as _io
 import json
 import os
@@ -50,12 +51,16 @@ _BUILTIN_LEAVES: dict[str, type] = {
 }
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike, mode: str = "wb"):
+    """Open ``path`` for writing atomically: a temporary file in the same directory,
+    fsynced and moved over ``path`` with ``os.replace`` only if the block succeeds."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        with os.fdopen(fd, mode) as fh:
+            yield fh
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -63,6 +68,11 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    with atomic_open(path, "wb") as fh:
+        fh.write(data)
 
 
 def save(net: Any, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:

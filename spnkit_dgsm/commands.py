@@ -100,14 +100,11 @@ def _flatten_arrays(obj: Any, prefix: str = "") -> dict[str, np.ndarray]:
 
 
 def _atomic_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    import os
-    import tempfile
+    from spnkit.io import atomic_open
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", suffix=".npz")
-    with os.fdopen(fd, "wb") as fh:
+    with atomic_open(path, "wb") as fh:
         np.savez_compressed(fh, **{k: np.asarray(v) for k, v in arrays.items()
                                    if np.asarray(v).dtype != object})
-    os.replace(tmp, path)
 
 
 def _atomic_text(path: Path, text: str) -> None:

@@ -12,11 +12,12 @@ its polar grids and labels (e.g. with ``spnkit_dgsm.data``).
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+
+from ..io import atomic_open
 
 __all__ = ["map_to_npz", "npz_array"]
 
@@ -29,15 +30,8 @@ def _write_one(item: Any, index: int, fn: Callable[[Any], dict[str, np.ndarray]]
                         f"{type(result).__name__}")
     arrays = {str(k): np.asarray(v) for k, v in result.items()}
     path = os.path.join(out_dir, f"{prefix}-{index:05d}.npz")
-    fd, tmp = tempfile.mkstemp(dir=out_dir, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_open(path, "wb") as f:
+        np.savez(f, **arrays)
     return path
 
 

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from spnkit.io import atomic_open
 
 from .grid import CART_CELLS, N_ANGLES, N_RINGS
 
@@ -128,16 +128,9 @@ class Dataset:
             path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = json.dumps({"format": _FORMAT, **self.metadata}, sort_keys=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_", suffix=".npz")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, metadata=np.asarray(meta),
-                                    **{k: getattr(self, k) for k in _ARRAYS})
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_open(path, "wb") as fh:
+            np.savez_compressed(fh, metadata=np.asarray(meta),
+                                **{k: getattr(self, k) for k in _ARRAYS})
         return path
 
     @classmethod
