@@ -92,6 +92,12 @@ def _dgsm_fold(
     correct = filled[masks] == test.polar[masks]
     completion = float(np.mean(correct))
     unchanged = bool(np.all(filled[~masks] == test.polar[~masks]))
+    # beyond the paper: the per-cell Bayes decision (argmax of each cell's marginal
+    # posterior, one derivative pass) maximises the expected fraction of correct cells
+    t0 = time.perf_counter()
+    marginal_fill = model.cell_marginals(masked).argmax(axis=-1)
+    t_marg = (time.perf_counter() - t0) / max(len(test), 1)
+    marginal_acc = float(np.mean(marginal_fill[masks] == test.polar[masks]))
 
     generated = {c: model.generate(c).tolist() for c in classes}
     return {
@@ -118,6 +124,8 @@ def _dgsm_fold(
             "accuracy": completion,
             "seconds_per_completion": t_cmp,
             "observed_unchanged": unchanged,
+            "marginal_accuracy": marginal_acc,
+            "seconds_per_marginal_completion": t_marg,
             "examples": _completion_examples(test, masked, filled, masks, classes),
         },
         "generated": generated,
@@ -210,8 +218,16 @@ def summarise(folds: list[dict], seconds: float) -> dict[str, Any]:
     summary: dict[str, Any] = {"classes": classes, "seconds": seconds, "folds": []}
     rows_cls = {"DGSM": [f["classification_rate"] for f in folds]}
     rows_nov = {"DGSM": [f["novelty"]["auc"] for f in folds]}
-    rows_cmp = {"DGSM": [f["completion"]["accuracy"] for f in folds]}
-    cmp_time = {"DGSM": [f["completion"]["seconds_per_completion"] for f in folds]}
+    rows_cmp = {
+        "DGSM": [f["completion"]["accuracy"] for f in folds],
+        "DGSM (per-cell marginal argmax)": [f["completion"]["marginal_accuracy"] for f in folds],
+    }
+    cmp_time = {
+        "DGSM": [f["completion"]["seconds_per_completion"] for f in folds],
+        "DGSM (per-cell marginal argmax)": [
+            f["completion"]["seconds_per_marginal_completion"] for f in folds
+        ],
+    }
     cms = {"DGSM": np.sum([np.asarray(f["confusion"]) for f in folds], axis=0)}
     pooled_known = np.concatenate([f["novelty"]["known_scores"] for f in folds])
     pooled_novel = np.concatenate([f["novelty"]["novel_scores"] for f in folds])
@@ -221,7 +237,16 @@ def summarise(folds: list[dict], seconds: float) -> dict[str, Any]:
         s = np.r_[pooled_known, pooled_novel]
         fpr, tpr, _ = roc_curve(y, s)
         rocs["DGSM"] = {"fpr": fpr.tolist(), "tpr": tpr.tolist(), "auc": float(roc_auc_score(y, s))}
-    notes: dict[str, str] = {}
+    dev = "defaults chosen on a separate development building (simulator seed 1)"
+    notes: dict[str, dict[str, str]] = {
+        "classification": {"DGSM": dev + "; argmax_y P(y|x)"},
+        "novelty": {"DGSM": "log P(x) = log sum_y P(y) P(x|y); no parameters"},
+        "completion": {
+            "DGSM": "MPE: one max-product upward and one downward pass, as in the paper",
+            "DGSM (per-cell marginal argmax)": "beyond the paper: same model, each masked cell "
+            "set to the argmax of its marginal posterior (one derivative pass)",
+        },
+    }
     for f in folds:
         b = f.get("baselines")
         if not b:
@@ -229,14 +254,14 @@ def summarise(folds: list[dict], seconds: float) -> dict[str, Any]:
         for row in b["classification"]:
             key = row["method"] + (f" ({row['selection']})" if row.get("selection") else "")
             rows_cls.setdefault(key, []).append(row["classification_rate"])
-            notes.setdefault(key, row.get("note", ""))
+            notes["classification"].setdefault(key, row.get("note", ""))
             if row.get("confusion") is not None:
                 cm = np.asarray(row["confusion"], dtype=float)
                 cms[key] = cms.get(key, 0) + cm
         for row in b["novelty"]:
             key = row["method"] + (f" ({row['selection']})" if row.get("selection") else "")
             rows_nov.setdefault(key, []).append(row["auc"])
-            notes.setdefault(key, row.get("note", ""))
+            notes["novelty"].setdefault(key, row.get("note", ""))
             if "known_scores" in row:
                 rocs.setdefault(key, {"known": [], "novel": []})
                 rocs[key]["known"].extend(row["known_scores"])
@@ -245,7 +270,7 @@ def summarise(folds: list[dict], seconds: float) -> dict[str, Any]:
             key = row["method"]
             rows_cmp.setdefault(key, []).append(row["accuracy"])
             cmp_time.setdefault(key, []).append(row.get("seconds_per_completion"))
-            notes.setdefault(key, row.get("note", ""))
+            notes["completion"].setdefault(key, row.get("note", ""))
     for key, r in list(rocs.items()):
         if "known" in r and r["novel"]:
             y = np.r_[np.ones(len(r["known"])), np.zeros(len(r["novel"]))]

@@ -156,12 +156,13 @@ def _pct(m: float, s: float) -> str:
 
 
 def _tables(summary: dict) -> dict[str, list[list[str]]]:
-    paper_cls = {"DGSM": "92.7 ± 6.2", "SVM + geometric features (test-selected)": "85.9 ± 5.4"}
+    paper_cls = {"DGSM": "92.7 ± 6.2", "SVM (geometric features) (test_floor)": "85.9 ± 5.4"}
     cls = [["method", "classification rate % (mean ± std over folds)", "paper", "how chosen"]]
     for k, (m, s, _v) in summary["classification"].items():
-        cls.append([k, _pct(m, s), paper_cls.get(k, ""), summary["notes"].get(k, "")])
+        note = summary["notes"]["classification"].get(k, "")
+        cls.append([k, _pct(m, s), paper_cls.get(k, ""), note])
     nov = [["method", "AUC (mean ± std over folds)", "pooled AUC", "paper", "how chosen"]]
-    paper_nov = {"DGSM": "0.81", "one-class SVM (test-selected)": "0.76"}
+    paper_nov = {"DGSM": "0.81", "one-class SVM (geometric features) (test_floor)": "0.76"}
     for k, (m, s, _v) in summary["novelty"].items():
         pooled = summary["roc"].get(k, {}).get("auc")
         nov.append([
@@ -169,15 +170,15 @@ def _tables(summary: dict) -> dict[str, list[list[str]]]:
             "n/a" if np.isnan(m) else f"{m:.3f} ± {s:.3f}",
             "" if pooled is None else f"{pooled:.3f}",
             paper_nov.get(k, ""),
-            summary["notes"].get(k, ""),
+            summary["notes"]["novelty"].get(k, ""),
         ])
     cmp_ = [["method", "masked cells correct % (mean ± std)", "ms per completion", "paper", "notes"]]
-    paper_cmp = {"DGSM": "77.1 ± 1.0", "DCGAN": "75.8 ± 1.5"}
+    paper_cmp = {"DGSM": "77.1 ± 1.0", "dcgan (cartesian)": "75.8 ± 1.5 (edge-square mask)"}
     for k, (m, s, _v) in summary["completion"].items():
         t = summary["completion_seconds"].get(k)
         cmp_.append([
             k, _pct(m, s), "" if t is None else f"{1000 * t:.2f}", paper_cmp.get(k, ""),
-            summary["notes"].get(k, ""),
+            summary["notes"]["completion"].get(k, ""),
         ])
     return {"classification": cls, "novelty": nov, "completion": cmp_}
 
