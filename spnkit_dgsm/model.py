@@ -224,6 +224,10 @@ class DGSM:
         """Build the network and train it once with hard EM on labelled grids."""
         from .data import KNOWN_CLASSES
 
+        if self.class_prior not in ("train", "uniform"):
+            raise ValueError(
+                f"class_prior: expected 'train' or 'uniform', got {self.class_prior!r}"
+            )
         grids = check_polar(polar, allow_missing=True)
         labels = np.asarray(labels).astype(str)
         if labels.shape != (grids.shape[0],):
@@ -273,12 +277,8 @@ class DGSM:
         counts = np.bincount(y.astype(np.int64), minlength=len(classes)).astype(np.float64)
         if self.class_prior == "train":
             prior = counts / counts.sum()
-        elif self.class_prior == "uniform":
-            prior = np.full(len(classes), 1.0 / len(classes))
         else:
-            raise ValueError(
-                f"class_prior: expected 'train' or 'uniform', got {self.class_prior!r}"
-            )
+            prior = np.full(len(classes), 1.0 / len(classes))
         self.class_prior_ = prior
         built.set_class_prior(net, prior)
         self.network_ = net
