@@ -228,7 +228,8 @@ class CompiledSPN:
         sptr[1:] = np.cumsum(deg[self.sum_nodes])
         self.sum_edge_ptr = sptr
         self._egrp = node_grp[child_idx].astype(np.int32) if child_idx.size else child_idx
-        self._gdense, self._dense_k = self._dense_groups()
+        self._gdense, _ = self._dense_groups()
+        self._bend, self._dense_k = self._sum_blocks()
         # products whose parents are all sums are computed on the fly by those sums
         parent_is_prod = np.zeros(N, dtype=bool)
         prod_edges = ~edge_is_sum
@@ -292,6 +293,30 @@ class CompiledSPN:
                 dense[g] = 1
                 kmax = max(kmax, n1 - n0)
         return dense, kmax
+
+    def _sum_blocks(self) -> tuple[np.ndarray, int]:
+        """Blocks of consecutive sums of one group sharing one child list.
+
+        ``bend[n]`` is the end (exclusive) of the block starting at sum ``n``; the
+        scaled kernel loads each child row once per block. Returns (bend, max size).
+        """
+        N = self.num_nodes
+        bend = np.arange(1, N + 1, dtype=np.int32)
+        ptr, ch, grp = self.child_ptr, self.child_idx, self.node_grp
+        kind = self.kind
+        deg = np.diff(ptr)
+        # same[n]: sum n has the same group and child list as sum n - 1
+        cand = np.flatnonzero((kind[1:] == KIND_SUM) & (kind[:-1] == KIND_SUM)
+                              & (grp[1:] == grp[:-1]) & (deg[1:] == deg[:-1])) + 1
+        same = np.zeros(N, dtype=bool)
+        for n in cand.tolist():
+            a, b = ptr[n - 1], ptr[n]
+            same[n] = np.array_equal(ch[a:b], ch[b:ptr[n + 1]])
+        starts = np.flatnonzero(~same)
+        ends = np.append(starts[1:], N)
+        bend[starts] = ends
+        kmax = int((ends - starts).max()) if N else 1
+        return bend, max(kmax, 1)
 
     def _compute_depth(self) -> int:
         N = self.kind.shape[0]
@@ -577,7 +602,7 @@ class CompiledSPN:
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
                 kern = self._kernel(scaled_ll_kernel, scaled_ll_kernel_serial, T)
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
-                                 self._gin, self._gdense, self.child_ptr, self.child_idx,
+                                 self._gin, self._bend, self.child_ptr, self.child_idx,
                                  self._wlin, self._egrp, self._mrow, self.leaf_var,
                                  self.leaf_state, self.leaf_col, self._sum_pos, self.node_grp,
                                  maxmode, *self._scaled_ws(T, B),
@@ -641,7 +666,7 @@ class CompiledSPN:
         kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
                    self.leaf_state, self.leaf_col, self._sum_pos, self._sedge, self.group_kind,
-                   self.group_ptr, self._gin_ptr, self._gin, self._gdense, self._egrp,
+                   self.group_ptr, self._gin_ptr, self._gin, self._bend, self._egrp,
                    self._mrow, self.node_grp, V, *ws,
                    arg, stack, out, leaf_of, val, flag, counts)
         counts = (counts.sum(axis=0)[: self._weights.size] if do_counts

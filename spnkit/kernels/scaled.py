@@ -50,7 +50,7 @@ LN2 = math.log(2.0)
 
 
 @njit_serial
-def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wlin, egrp,
+def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp,
                     mrow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, rec, weighted,
                     M, SC, FAC, XT, W32, W64, WI, A, AI, arg):
     """Upward pass of rows r0..r0+nb: fills ``M``, ``SC``, flags in ``WI[1]`` (and ``arg``).
@@ -148,12 +148,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                         FAC[h, b] = ffac[b]
             for b in range(nb):
                 gmax[b] = 0.0
-            dense = (not multi) and gdense[g] != 0
-            nblocks = 1 if dense else n1 - n0
-            for bi in range(nblocks):
-                # a block: sums bn0..bn1 sharing the child list of bn0 (K = 1 if not dense)
-                bn0 = n0 if dense else n0 + bi
-                bn1 = n1 if dense else bn0 + 1
+            bn0 = n0
+            while bn0 < n1:
+                # a block: sums bn0..bn1 sharing the child list of bn0
+                bn1 = bend[bn0]
                 K = bn1 - bn0
                 e0 = ptr[bn0]
                 C = ptr[bn0 + 1] - e0
@@ -194,32 +192,84 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                     for j in range(C):
                         e = e0 + j
                         c = ch[e]
-                        # child row into prow (mrowual products computed from their children)
+                        # the child row: a stored row, or a virtual product of stored rows
                         rc = mrow[c]
+                        fused = False
                         if rc >= 0:
-                            for b in range(nb):
-                                prow[b] = M[rc, b]
+                            if multi:
+                                h = egrp[e]
+                                for b in range(nb):
+                                    prow[b] = M[rc, b] * FAC[h, b]
+                                xr = prow
+                            else:
+                                xr = M[rc]
                         else:
                             f0 = ptr[c]
                             f1 = ptr[c + 1]
                             c0 = mrow[ch[f0]]
-                            if f1 - f0 == 2:
-                                c1 = mrow[ch[f0 + 1]]
-                                for b in range(nb):
-                                    prow[b] = M[c0, b] * M[c1, b]
+                            c1 = mrow[ch[f0 + 1]] if f1 - f0 > 1 else c0
+                            xr = prow
+                            if f1 - f0 == 2 and not multi and not rec and not maxmode:
+                                fused = True
+                            elif f1 - f0 == 2:
+                                if multi:
+                                    h = egrp[e]
+                                    for b in range(nb):
+                                        prow[b] = M[c0, b] * M[c1, b] * FAC[h, b]
+                                else:
+                                    for b in range(nb):
+                                        prow[b] = M[c0, b] * M[c1, b]
+                            elif f1 - f0 == 4:
+                                c2 = mrow[ch[f0 + 2]]
+                                c3 = mrow[ch[f0 + 3]]
+                                if multi:
+                                    h = egrp[e]
+                                    for b in range(nb):
+                                        prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b]) \
+                                            * FAC[h, b]
+                                else:
+                                    for b in range(nb):
+                                        prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b])
                             else:
                                 for b in range(nb):
                                     prow[b] = M[c0, b]
                                 for f in range(f0 + 1, f1):
-                                    c1 = mrow[ch[f]]
+                                    c2 = mrow[ch[f]]
                                     for b in range(nb):
-                                        prow[b] *= M[c1, b]
-                        if multi:
-                            h = egrp[e]
-                            for b in range(nb):
-                                prow[b] *= FAC[h, b]
+                                        prow[b] *= M[c2, b]
+                                if multi:
+                                    h = egrp[e]
+                                    for b in range(nb):
+                                        prow[b] *= FAC[h, b]
                         k4 = 0
-                        if not rec and not maxmode:
+                        if fused:
+                            # product of two stored rows computed inside the accumulation
+                            while k4 + 4 <= K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                w1 = wlin[e0 + (k4 + 1) * C + j]
+                                w2 = wlin[e0 + (k4 + 2) * C + j]
+                                w3 = wlin[e0 + (k4 + 3) * C + j]
+                                for b in range(nb):
+                                    x = M[c0, b] * M[c1, b]
+                                    A0[k4, b] += w0 * x
+                                    A0[k4 + 1, b] += w1 * x
+                                    A0[k4 + 2, b] += w2 * x
+                                    A0[k4 + 3, b] += w3 * x
+                                k4 += 4
+                            if k4 + 2 <= K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                w1 = wlin[e0 + (k4 + 1) * C + j]
+                                for b in range(nb):
+                                    x = M[c0, b] * M[c1, b]
+                                    A0[k4, b] += w0 * x
+                                    A0[k4 + 1, b] += w1 * x
+                                k4 += 2
+                            if k4 < K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                for b in range(nb):
+                                    A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
+                                k4 += 1
+                        elif not rec and not maxmode:
                             # four sums at a time: one pass over the child row feeds 4 rows
                             while k4 + 4 <= K:
                                 w0 = wlin[e0 + k4 * C + j]
@@ -227,7 +277,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                                 w2 = wlin[e0 + (k4 + 2) * C + j]
                                 w3 = wlin[e0 + (k4 + 3) * C + j]
                                 for b in range(nb):
-                                    x = prow[b]
+                                    x = xr[b]
                                     A0[k4, b] += w0 * x
                                     A0[k4 + 1, b] += w1 * x
                                     A0[k4 + 2, b] += w2 * x
@@ -240,17 +290,17 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                                 w1 = wlin[e0 + (k4 + 1) * C + j]
                                 w2 = wlin[e0 + (k4 + 2) * C + j]
                                 w3 = wlin[e0 + (k4 + 3) * C + j]
-                                c0 = w0 if weighted else 1.0
-                                c1 = w1 if weighted else 1.0
-                                c2 = w2 if weighted else 1.0
-                                c3 = w3 if weighted else 1.0
+                                v0 = w0 if weighted else 1.0
+                                v1 = w1 if weighted else 1.0
+                                v2 = w2 if weighted else 1.0
+                                v3 = w3 if weighted else 1.0
                                 for q in range(4):
                                     wq = (w0, w1, w2, w3)[q]
-                                    cq = (c0, c1, c2, c3)[q]
+                                    cq = (v0, v1, v2, v3)[q]
                                     kq = k4 + q
                                     if maxmode:
                                         for b in range(nb):
-                                            x = prow[b]
+                                            x = xr[b]
                                             A0[kq, b] = max(A0[kq, b], wq * x)
                                             cr = cq * x
                                             better = cr > A1[kq, b]
@@ -258,7 +308,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                                             AI[kq, b] = j if better else AI[kq, b]
                                     else:
                                         for b in range(nb):
-                                            x = prow[b]
+                                            x = xr[b]
                                             A0[kq, b] += wq * x
                                             cr = cq * x
                                             better = cr > A1[kq, b]
@@ -269,7 +319,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                             w = wlin[e0 + k * C + j]
                             if rec:
                                 for b in range(nb):
-                                    x = prow[b]
+                                    x = xr[b]
                                     t = w * x
                                     if maxmode:
                                         A0[k, b] = max(A0[k, b], t)
@@ -281,10 +331,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                                         AI[k, b] = j
                             elif maxmode:
                                 for b in range(nb):
-                                    A0[k, b] = max(A0[k, b], w * prow[b])
+                                    A0[k, b] = max(A0[k, b], w * xr[b])
                             else:
                                 for b in range(nb):
-                                    A0[k, b] += w * prow[b]
+                                    A0[k, b] += w * xr[b]
                 for k in range(K):
                     n = bn0 + k
                     rn = mrow[n]
@@ -295,6 +345,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch,
                         sp = sum_pos[n]
                         for b in range(nb):
                             arg[sp, b] = AI[k, b]
+                bn0 = bn1
             # renormalise by the power of two just above the group maximum (exact)
             for b in range(nb):
                 e = (gbits[b] >> 23) & 0xFF
@@ -324,7 +375,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
         out_flag[r0 + b] = flag[b]
 
 
-def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wlin, egrp, mrow,
+def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
                      leaf_var, leaf_state, leaf_col, sum_pos, node_grp, maxmode, WS_M, WS_SC,
                      WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_AI, out, out_flag):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
@@ -338,7 +389,7 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wl
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
-            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, gdense, ptr, ch, wlin,
+            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
                             egrp, mrow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, False,
                             True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
                             WS_WI[t], WS_A[t], WS_AI[t], dummy)
