@@ -41,6 +41,12 @@ from .kernels.logspace import (
     sample_kernel,
     sample_kernel_serial,
 )
+from .kernels.nodes import (
+    log_nodes_kernel,
+    log_nodes_kernel_serial,
+    scaled_nodes_kernel,
+    scaled_nodes_kernel_serial,
+)
 from .kernels.scaled import scaled_ll_kernel, scaled_ll_kernel_serial
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
 from .structure.validity import ValidityReport, validate
@@ -719,6 +725,58 @@ class CompiledSPN:
         self._check_method(method)
         Xf = self.check_data(X)
         return self._root_values(Xf, False, method)
+
+    def node_log_values(self, X: Any, nodes: Any, method: str = "scaled") -> np.ndarray:
+        """(n, len(nodes)) log values of the given compiled node indices, one upward pass.
+
+        ``nodes``: compiled node indices (e.g. from :meth:`index_of`, or the root's
+        children ``child_idx[child_ptr[root_index]:child_ptr[root_index + 1]]``).
+        Missing values are marginalised as in :meth:`log_likelihood`.
+        """
+        self._check_method(method)
+        idx = np.asarray(nodes)
+        if idx.ndim != 1 or (idx.size and idx.dtype.kind not in "iu"):
+            raise ValueError(f"nodes: expected a 1-D sequence of node indices, got {nodes!r}")
+        idx = idx.astype(np.int64)
+        bad = (idx < 0) | (idx >= self.num_nodes)
+        if bad.any():
+            raise ValueError(f"nodes: index {int(idx[bad][0])} is out of range "
+                             f"[0, {self.num_nodes})")
+        Xf = self.check_data(X)
+        n = Xf.shape[0]
+        out = np.empty((n, idx.size), dtype=np.float64)
+        if idx.size == 0:
+            return out
+        for s in range(0, n, ROWS_PER_CALL):
+            Xc = Xf[s:s + ROWS_PER_CALL]
+            LP = self._leaf_lp(Xc, False)
+            o = np.empty((Xc.shape[0], idx.size), dtype=np.float64)
+            if method == "scaled":
+                T, B = self._threads_and_chunk(Xc.shape[0], SCALED_CHUNK)
+                flag = np.zeros(Xc.shape[0], dtype=np.int32)
+                kern = self._kernel(scaled_nodes_kernel, scaled_nodes_kernel_serial, T)
+                kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin,
+                     self._bend, self.child_ptr, self.child_idx, self._wlin, self._egrp,
+                     self._mrow, self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos,
+                     self.node_grp, idx, *self._scaled_ws(T, B), o, flag)
+                redo = np.flatnonzero(flag)
+                if redo.size:
+                    o[redo] = self._log_nodes(Xc[redo], LP[redo], idx)
+            else:
+                o = self._log_nodes(Xc, LP, idx)
+            out[s:s + Xc.shape[0]] = o
+        return out
+
+    def _log_nodes(self, Xc: np.ndarray, LP: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        Xc = np.ascontiguousarray(Xc)
+        LP = np.ascontiguousarray(LP)
+        out = np.empty((Xc.shape[0], idx.size), dtype=np.float64)
+        T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
+        kern = self._kernel(log_nodes_kernel, log_nodes_kernel_serial, T)
+        kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx, self.log_weights,
+             self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos, idx,
+             self._log_ws(T, B), out)
+        return out
 
     def log_max_product(self, X: Any, method: str = "scaled") -> np.ndarray:
         """log value of the max-product network (sums -> weighted maxima) per row."""
