@@ -289,13 +289,21 @@ class DGSM:
 
     # ---------------------------------------------------------------- queries
     def class_log_likelihood(self, polar: Any) -> np.ndarray:
-        """log P(x, y) for every class y: (N, n_classes), in one batched upward pass."""
+        """log P(x, y) for every class y: (N, n_classes), from ONE upward pass.
+
+        The root is sum_c prior_c * Product([Y = c], block_c); with Y missing, the root's
+        children carry block_c(x) = P(x | y = c), read off in the same pass.
+        """
         self._check_fitted()
         grids = check_polar(polar, allow_missing=True)
-        n, k = grids.shape[0], len(self.classes_)
-        rows = np.repeat(self._rows(grids), k, axis=0)
-        rows[:, N_CELLS] = np.tile(np.arange(k, dtype=np.float64), n)
-        return self.network_.log_likelihood(rows).reshape(n, k)
+        net = self.network_
+        root = int(net.root_index)
+        children = net.child_idx[net.child_ptr[root] : net.child_ptr[root + 1]]
+        pos = int(np.searchsorted(net.sum_nodes, root))
+        lo, hi = int(net.sum_edge_ptr[pos]), int(net.sum_edge_ptr[pos + 1])
+        with np.errstate(divide="ignore"):
+            log_prior = np.log(np.asarray(net.weights[lo:hi], dtype=np.float64))
+        return net.node_log_values(self._rows(grids), children) + log_prior
 
     def classify_and_score(self, polar: Any) -> tuple[np.ndarray, np.ndarray]:
         """(P(y | x) of shape (N, n_classes), log P(x) of shape (N,)) from one pass."""
@@ -309,9 +317,7 @@ class DGSM:
 
     def predict_proba(self, polar: Any) -> np.ndarray:
         """Class posterior P(y | x): (N, n_classes), rows sum to 1."""
-        self._check_fitted()
-        grids = check_polar(polar, allow_missing=True)
-        return self.network_.posterior(self._rows(grids), self.class_var_)
+        return self.classify_and_score(polar)[0]
 
     def predict(self, polar: Any) -> np.ndarray:
         """Most probable class per grid (argmax_y P(y | x)), as label strings."""

@@ -47,8 +47,13 @@ def test_score_samples_is_log_of_the_sum_over_classes(small_model, toy_data):
     np.testing.assert_allclose(
         small_model.score_samples(Xt[:5]), np.logaddexp.reduce(joint, axis=1), rtol=1e-6
     )
-    proba, _log_px = small_model.classify_and_score(Xt[:5])
-    np.testing.assert_allclose(proba, small_model.predict_proba(Xt[:5]), atol=1e-6)
+    proba, log_px = small_model.classify_and_score(Xt[:5])
+    np.testing.assert_allclose(log_px, small_model.score_samples(Xt[:5]), rtol=1e-6)
+    # the network's generic posterior (one upward pass per class value) agrees
+    rows = small_model._rows(Xt[:5])
+    np.testing.assert_allclose(
+        proba, small_model.network_.posterior(rows, small_model.class_var_), atol=1e-6
+    )
 
 
 def test_completion_changes_only_masked_cells(small_model, toy_data):
