@@ -236,6 +236,7 @@ class CompiledSPN:
         self._egrp = node_grp[child_idx].astype(np.int32) if child_idx.size else child_idx
         self._gdense, _ = self._dense_groups()
         self._bend, self._dense_k = self._sum_blocks()
+        self._max_fanin = int(np.diff(ptr).max()) if N else 1
         # products whose parents are all sums are computed on the fly by those sums
         parent_is_prod = np.zeros(N, dtype=bool)
         prod_edges = ~edge_is_sum
@@ -582,7 +583,8 @@ class CompiledSPN:
                 self._workspace("SC", (T, G, B), np.int64),
                 self._workspace("FAC", (T, G, B), np.float32),
                 self._workspace("XT", (T, nv, B), np.float64),
-                self._workspace("W32", (T, 4, B), np.float32),
+                # row 3 also holds one block's child values in single-row chunks
+                self._workspace("W32", (T, 4, max(B, self._max_fanin)), np.float32),
                 self._workspace("W64", (T, 1, B), np.int64),
                 self._workspace("WI", (T, 3, B), np.int32),
                 self._workspace("A", (T, 2, self._dense_k, B), np.float32),

@@ -55,7 +55,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                     M, SC, FAC, XT, W32, W64, WI, A, AI, arg):
     """Upward pass of rows r0..r0+nb: fills ``M``, ``SC``, flags in ``WI[1]`` (and ``arg``).
 
-    Workspace rows: W32 = (acc, best, gmax, product scratch); W64[0] = s*;
+    Workspace rows: W32 = (acc, best, gmax, product scratch of length >= max(nb, max fan-in)); W64[0] = s*;
     WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
     AI = block argmax.
     """
@@ -163,7 +163,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                             A1[k, b] = -1.0
                             AI[k, b] = 0
                 if nb == 1:
-                    # one row: plain scalar code (no per-edge vector-loop set-up)
+                    # one row: child values into prow (scalar), then one contiguous
+                    # (vectorisable) dot product / max per sum of the block
                     for j in range(C):
                         e = e0 + j
                         c = ch[e]
@@ -177,17 +178,34 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 x *= M[mrow[ch[f]], 0]
                         if multi:
                             x *= FAC[egrp[e], 0]
-                        for k in range(K):
-                            t = wlin[e0 + k * C + j] * x
-                            if maxmode:
-                                A0[k, 0] = max(A0[k, 0], t)
-                            else:
-                                A0[k, 0] += t
-                            if rec:
+                        prow[j] = x
+                    for k in range(K):
+                        wk = e0 + k * C
+                        if rec:
+                            acc = np.float32(0.0)
+                            best = np.float32(-1.0)
+                            bj = 0
+                            for j in range(C):
+                                x = prow[j]
+                                t = wlin[wk + j] * x
+                                if maxmode:
+                                    acc = max(acc, t)
+                                else:
+                                    acc += t
                                 cr = t if weighted else x
-                                if cr > A1[k, 0]:
-                                    A1[k, 0] = cr
-                                    AI[k, 0] = j
+                                if cr > best:
+                                    best = cr
+                                    bj = j
+                            AI[k, 0] = bj
+                        elif maxmode:
+                            acc = np.float32(0.0)
+                            for j in range(C):
+                                acc = max(acc, wlin[wk + j] * prow[j])
+                        else:
+                            acc = np.float32(0.0)
+                            for j in range(C):
+                                acc += wlin[wk + j] * prow[j]
+                        A0[k, 0] = acc
                 else:
                     for j in range(C):
                         e = e0 + j
@@ -283,52 +301,32 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     A0[k4 + 2, b] += w2 * x
                                     A0[k4 + 3, b] += w3 * x
                                 k4 += 4
-                        elif rec:
-                            # four sums at a time, tracking each sum's best child (MPE, hard EM)
-                            while k4 + 4 <= K:
-                                w0 = wlin[e0 + k4 * C + j]
-                                w1 = wlin[e0 + (k4 + 1) * C + j]
-                                w2 = wlin[e0 + (k4 + 2) * C + j]
-                                w3 = wlin[e0 + (k4 + 3) * C + j]
-                                v0 = w0 if weighted else 1.0
-                                v1 = w1 if weighted else 1.0
-                                v2 = w2 if weighted else 1.0
-                                v3 = w3 if weighted else 1.0
-                                for q in range(4):
-                                    wq = (w0, w1, w2, w3)[q]
-                                    cq = (v0, v1, v2, v3)[q]
-                                    kq = k4 + q
-                                    if maxmode:
-                                        for b in range(nb):
-                                            x = xr[b]
-                                            A0[kq, b] = max(A0[kq, b], wq * x)
-                                            cr = cq * x
-                                            better = cr > A1[kq, b]
-                                            A1[kq, b] = cr if better else A1[kq, b]
-                                            AI[kq, b] = j if better else AI[kq, b]
-                                    else:
-                                        for b in range(nb):
-                                            x = xr[b]
-                                            A0[kq, b] += wq * x
-                                            cr = cq * x
-                                            better = cr > A1[kq, b]
-                                            A1[kq, b] = cr if better else A1[kq, b]
-                                            AI[kq, b] = j if better else AI[kq, b]
-                                k4 += 4
                         for k in range(k4, K):
                             w = wlin[e0 + k * C + j]
                             if rec:
-                                for b in range(nb):
-                                    x = xr[b]
-                                    t = w * x
+                                # branch-free best-child tracking; loops with at most two
+                                # written rows (more and LLVM gives up vectorising)
+                                jj = np.int32(j)
+                                if maxmode and weighted:
+                                    # the best child is the one giving the maximum
+                                    for b in range(nb):
+                                        t = w * xr[b]
+                                        better = t > A0[k, b]
+                                        A0[k, b] = t if better else A0[k, b]
+                                        AI[k, b] = jj if better else AI[k, b]
+                                else:
                                     if maxmode:
-                                        A0[k, b] = max(A0[k, b], t)
+                                        for b in range(nb):
+                                            A0[k, b] = max(A0[k, b], w * xr[b])
                                     else:
-                                        A0[k, b] += t
-                                    crit = t if weighted else x
-                                    if crit > A1[k, b]:
-                                        A1[k, b] = crit
-                                        AI[k, b] = j
+                                        for b in range(nb):
+                                            A0[k, b] += w * xr[b]
+                                    wc = w if weighted else np.float32(1.0)
+                                    for b in range(nb):
+                                        cr = wc * xr[b]
+                                        better = cr > A1[k, b]
+                                        A1[k, b] = cr if better else A1[k, b]
+                                        AI[k, b] = jj if better else AI[k, b]
                             elif maxmode:
                                 for b in range(nb):
                                     A0[k, b] = max(A0[k, b], w * xr[b])
