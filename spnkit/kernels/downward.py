@@ -41,6 +41,18 @@ def select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum
             leaf_of[row, leaf_var[m]] = leaf_col[m]
 
 
+@njit_serial
+def down_chunk(r0, nb, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X, out,
+               leaf_of, stack, counts_row, sedge, do_counts, val, out_flag):
+    """Downward selection of the rows r0..r0+nb of a chunk (skips flagged / zero rows)."""
+    for b in range(nb):
+        row = r0 + b
+        if out_flag[row] != 0 or val[row] == -np.inf:
+            continue
+        select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos,
+                    arg, X, out, leaf_of, stack, counts_row, sedge, do_counts)
+
+
 def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,
                leaf_var, leaf_state, leaf_col, sum_pos, sedge, gkind, gstart, gin_ptr, gin,
                bend, egrp, mrow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
@@ -74,12 +86,8 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, l
                 for b in range(nb):
                     val[r0 + b] = V[root, b]
                     out_flag[r0 + b] = 0
-            for b in range(nb):
-                row = r0 + b
-                if out_flag[row] != 0 or val[row] == -np.inf:
-                    continue
-                select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos,
-                            arg, X, out, leaf_of, stack, counts[t], sedge, do_counts)
+            down_chunk(r0, nb, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
+                       X, out, leaf_of, stack, counts[t], sedge, do_counts, val, out_flag)
 
 
 mpe_kernel = njit_parallel(_mpe_kernel)
