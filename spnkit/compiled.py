@@ -505,22 +505,26 @@ class CompiledSPN:
         Xf = np.array(A, dtype=np.float64, order="C", copy=True)
         cat = np.flatnonzero(self.var_kinds == VAR_CATEGORICAL)
         if cat.size and Xf.shape[0]:
-            C = Xf[:, cat]
-            bad = np.isnan(C)
+            C = Xf if cat.size == Xf.shape[1] else Xf[:, cat]
+            integral = A.dtype.kind in "biu"
+            K = self.num_states[cat][None, :]
+            # fast path: integer input whose per-column range is valid needs no more checks
+            if integral and not ((C.min(axis=0) < -1).any() or (C.max(axis=0) >= K[0]).any()):
+                return Xf
+            bad = np.isnan(C) if not integral else np.zeros((1, 1), dtype=bool)
             if bad.any():
                 r, c = np.argwhere(bad)[0]
                 raise ValueError(
                     f"{what}: NaN in categorical column {cat[c]} (row {r}); categorical "
                     "variables mark missing values with -1"
                 )
-            bad = C != np.floor(C)
+            bad = C != np.floor(C) if not integral else bad
             if bad.any():
                 r, c = np.argwhere(bad)[0]
                 raise ValueError(
                     f"{what}: column {cat[c]} (row {r}) holds {float(C[r, c])}; categorical "
                     "variables expect integer states (missing = -1)"
                 )
-            K = self.num_states[cat][None, :]
             bad = (C < -1) | (C >= K)
             if bad.any():
                 r, c = np.argwhere(bad)[0]
