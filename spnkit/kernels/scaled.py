@@ -207,9 +207,47 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 acc += wlin[wk + j] * prow[j]
                         A0[k, 0] = acc
                 else:
-                    for j in range(C):
+                    pair_ok = not multi and not rec and not maxmode
+                    j = 0
+                    while j < C:
                         e = e0 + j
                         c = ch[e]
+                        if pair_ok and j + 1 < C:
+                            # two children that are 2-factor products: one pass feeds
+                            # two edges of every sum (half the accumulator traffic)
+                            d = ch[e + 1]
+                            if (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
+                                    and ptr[d + 1] - ptr[d] == 2):
+                                a0 = mrow[ch[ptr[c]]]
+                                a1 = mrow[ch[ptr[c] + 1]]
+                                b0 = mrow[ch[ptr[d]]]
+                                b1 = mrow[ch[ptr[d] + 1]]
+                                k4 = 0
+                                while k4 + 4 <= K:
+                                    wa0 = wlin[e0 + k4 * C + j]
+                                    wa1 = wlin[e0 + (k4 + 1) * C + j]
+                                    wa2 = wlin[e0 + (k4 + 2) * C + j]
+                                    wa3 = wlin[e0 + (k4 + 3) * C + j]
+                                    wb0 = wlin[e0 + k4 * C + j + 1]
+                                    wb1 = wlin[e0 + (k4 + 1) * C + j + 1]
+                                    wb2 = wlin[e0 + (k4 + 2) * C + j + 1]
+                                    wb3 = wlin[e0 + (k4 + 3) * C + j + 1]
+                                    for b in range(nb):
+                                        x = M[a0, b] * M[a1, b]
+                                        y = M[b0, b] * M[b1, b]
+                                        A0[k4, b] += wa0 * x + wb0 * y
+                                        A0[k4 + 1, b] += wa1 * x + wb1 * y
+                                        A0[k4 + 2, b] += wa2 * x + wb2 * y
+                                        A0[k4 + 3, b] += wa3 * x + wb3 * y
+                                    k4 += 4
+                                for k in range(k4, K):
+                                    wa0 = wlin[e0 + k * C + j]
+                                    wb0 = wlin[e0 + k * C + j + 1]
+                                    for b in range(nb):
+                                        A0[k, b] += wa0 * (M[a0, b] * M[a1, b]) \
+                                            + wb0 * (M[b0, b] * M[b1, b])
+                                j += 2
+                                continue
                         # the child row: a stored row, or a virtual product of stored rows
                         rc = mrow[c]
                         fused = False
@@ -333,6 +371,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                             else:
                                 for b in range(nb):
                                     A0[k, b] += w * xr[b]
+                        j += 1
                 for k in range(K):
                     n = bn0 + k
                     rn = mrow[n]
