@@ -248,6 +248,8 @@ class CompiledSPN:
         mrow = np.full(N, -1, dtype=np.int32)
         mrow[~virt] = np.arange(int((~virt).sum()), dtype=np.int32)
         self._mrow = mrow
+        #: buffer row of every edge's child (-1: a virtual product)
+        self._erow = mrow[child_idx] if child_idx.size else np.zeros(0, dtype=np.int32)
         self._num_rows = int((~virt).sum())
         # variables
         vkinds: dict[int, int] = {}
@@ -615,7 +617,7 @@ class CompiledSPN:
                 kern = self._kernel(scaled_ll_kernel, scaled_ll_kernel_serial, T)
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
                                  self._gin, self._bend, self.child_ptr, self.child_idx,
-                                 self._wlin, self._egrp, self._mrow, self.leaf_var,
+                                 self._wlin, self._egrp, self._mrow, self._erow, self.leaf_var,
                                  self.leaf_state, self.leaf_col, self._sum_pos, self.node_grp,
                                  maxmode, *self._scaled_ws(T, B),
                                  o, flag)
@@ -679,7 +681,7 @@ class CompiledSPN:
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
                    self.leaf_state, self.leaf_col, self._sum_pos, self._sedge, self.group_kind,
                    self.group_ptr, self._gin_ptr, self._gin, self._bend, self._egrp,
-                   self._mrow, self.node_grp, V, *ws,
+                   self._mrow, self._erow, self.node_grp, V, *ws,
                    arg, stack, out, leaf_of, val, flag, counts)
         counts = (counts.sum(axis=0)[: self._weights.size] if do_counts
                   else np.zeros(self._weights.size))
@@ -763,7 +765,7 @@ class CompiledSPN:
                 kern = self._kernel(scaled_nodes_kernel, scaled_nodes_kernel_serial, T)
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin,
                      self._bend, self.child_ptr, self.child_idx, self._wlin, self._egrp,
-                     self._mrow, self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos,
+                     self._mrow, self._erow, self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos,
                      self.node_grp, idx, *self._scaled_ws(T, B), o, flag)
                 redo = np.flatnonzero(flag)
                 if redo.size:

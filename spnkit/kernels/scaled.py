@@ -51,7 +51,7 @@ LN2 = math.log(2.0)
 
 @njit_serial
 def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp,
-                    mrow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, rec, weighted,
+                    mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, rec, weighted,
                     M, SC, FAC, XT, W32, W64, WI, A, AI, arg):
     """Upward pass of rows r0..r0+nb: fills ``M``, ``SC``, flags in ``WI[1]`` (and ``arg``).
 
@@ -116,11 +116,11 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                 if rn >= 0:
                     e0 = ptr[n]
                     e1 = ptr[n + 1]
-                    rc = mrow[ch[e0]]
+                    rc = erow[e0]
                     for b in range(nb):
                         M[rn, b] = M[rc, b]
                     for e in range(e0 + 1, e1):
-                        rc = mrow[ch[e]]
+                        rc = erow[e]
                         for b in range(nb):
                             M[rn, b] *= M[rc, b]
         else:
@@ -168,14 +168,14 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                     for j in range(C):
                         e = e0 + j
                         c = ch[e]
-                        rc = mrow[c]
+                        rc = erow[e]
                         if rc >= 0:
                             x = M[rc, 0]
                         else:
                             f0 = ptr[c]
-                            x = M[mrow[ch[f0]], 0]
+                            x = M[erow[f0], 0]
                             for f in range(f0 + 1, ptr[c + 1]):
-                                x *= M[mrow[ch[f]], 0]
+                                x *= M[erow[f], 0]
                         if multi:
                             x *= FAC[egrp[e], 0]
                         prow[j] = x
@@ -218,10 +218,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                             d = ch[e + 1]
                             if (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
                                     and ptr[d + 1] - ptr[d] == 2):
-                                a0 = mrow[ch[ptr[c]]]
-                                a1 = mrow[ch[ptr[c] + 1]]
-                                b0 = mrow[ch[ptr[d]]]
-                                b1 = mrow[ch[ptr[d] + 1]]
+                                a0 = erow[ptr[c]]
+                                a1 = erow[ptr[c] + 1]
+                                b0 = erow[ptr[d]]
+                                b1 = erow[ptr[d] + 1]
                                 k4 = 0
                                 while k4 + 4 <= K:
                                     wa0 = wlin[e0 + k4 * C + j]
@@ -262,8 +262,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         else:
                             f0 = ptr[c]
                             f1 = ptr[c + 1]
-                            c0 = mrow[ch[f0]]
-                            c1 = mrow[ch[f0 + 1]] if f1 - f0 > 1 else c0
+                            c0 = erow[f0]
+                            c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
                             xr = prow
                             if f1 - f0 == 2 and not multi and not rec and not maxmode:
                                 fused = True
@@ -276,8 +276,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     for b in range(nb):
                                         prow[b] = M[c0, b] * M[c1, b]
                             elif f1 - f0 == 4:
-                                c2 = mrow[ch[f0 + 2]]
-                                c3 = mrow[ch[f0 + 3]]
+                                c2 = erow[f0 + 2]
+                                c3 = erow[f0 + 3]
                                 if multi:
                                     h = egrp[e]
                                     for b in range(nb):
@@ -290,7 +290,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 for b in range(nb):
                                     prow[b] = M[c0, b]
                                 for f in range(f0 + 1, f1):
-                                    c2 = mrow[ch[f]]
+                                    c2 = erow[f]
                                     for b in range(nb):
                                         prow[b] *= M[c2, b]
                                 if multi:
@@ -412,7 +412,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
         out_flag[r0 + b] = flag[b]
 
 
-def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
+def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow, erow,
                      leaf_var, leaf_state, leaf_col, sum_pos, node_grp, maxmode, WS_M, WS_SC,
                      WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_AI, out, out_flag):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
@@ -427,7 +427,7 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin
             r0 = ci * B
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
-                            egrp, mrow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, False,
+                            egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, False,
                             True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
                             WS_WI[t], WS_A[t], WS_AI[t], dummy)
             root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
