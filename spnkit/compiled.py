@@ -641,12 +641,19 @@ class CompiledSPN:
 
     def _mpe_pass(self, Xf: np.ndarray, maxmode: bool, weighted: bool, do_counts: bool,
                   method: str):
-        """Upward + downward selection. Returns (X_out, leaf_of, val, counts)."""
+        """Upward + downward selection. Returns (X_out, leaf_of, val, counts).
+
+        ``counts`` is None unless ``do_counts`` (saves zeroing one float per edge).
+        """
         n = Xf.shape[0]
+        if n <= ROWS_PER_CALL:
+            LP = self._leaf_lp(Xf, maxmode)
+            return self._mpe_call(Xf, LP, maxmode, weighted, do_counts,
+                                  0 if method == "scaled" else 1)
         out = Xf.copy()
         leaf_of = np.full((n, max(self.num_vars, 1)), -1, dtype=np.int32)
         val = np.empty(n, dtype=np.float64)
-        counts = np.zeros(self._weights.size, dtype=np.float64)
+        counts = np.zeros(self._weights.size, dtype=np.float64) if do_counts else None
         for s in range(0, n, ROWS_PER_CALL):
             sl = slice(s, min(n, s + ROWS_PER_CALL))
             Xc = Xf[sl]
@@ -654,7 +661,8 @@ class CompiledSPN:
             o, lo, v, c = self._mpe_call(Xc, LP, maxmode, weighted, do_counts,
                                          0 if method == "scaled" else 1)
             out[sl], leaf_of[sl], val[sl] = o, lo, v
-            counts += c
+            if do_counts:
+                counts += c
         return out, leaf_of, val, counts
 
     def _mpe_call(self, Xc, LP, maxmode, weighted, do_counts, method_code):
@@ -683,15 +691,15 @@ class CompiledSPN:
                    self.group_ptr, self._gin_ptr, self._gin, self._bend, self._egrp,
                    self._mrow, self._erow, self.node_grp, V, *ws,
                    arg, stack, out, leaf_of, val, flag, counts)
-        counts = (counts.sum(axis=0)[: self._weights.size] if do_counts
-                  else np.zeros(self._weights.size))
+        counts = counts.sum(axis=0)[: self._weights.size] if do_counts else None
         redo = np.flatnonzero(flag)
         if redo.size:
             o2, lo2, v2, c2 = self._mpe_call(np.ascontiguousarray(Xc[redo]),
                                              np.ascontiguousarray(LP[redo]), maxmode, weighted,
                                              do_counts, 1)
             out[redo], leaf_of[redo], val[redo] = o2, lo2, v2
-            counts += c2
+            if do_counts:
+                counts += c2
         return out, leaf_of, val, counts
 
     def _fill_generic(self, Xf: np.ndarray, out: np.ndarray, leaf_of: np.ndarray,
