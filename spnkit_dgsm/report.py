@@ -34,6 +34,14 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path, dpi: int = 110) -> str:
+    """Lay out, write and close a figure; returns its file name (for the report links)."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    _plt().close(fig)
+    return path.name
+
+
 def draw_polar(ax, grid: np.ndarray, mask: np.ndarray | None = None, title: str = "") -> None:
     """Draw a (21, 56) polar grid on a polar axis, outlining the masked view in red."""
     from .data import ANGLE_EDGES, RING_EDGES
@@ -70,11 +78,7 @@ def _fig_confusions(summary: dict, out: Path) -> str:
         ax.set_xlabel("predicted", fontsize=8)
         ax.set_ylabel("true", fontsize=8)
         ax.set_title(name, fontsize=9)
-    fig.tight_layout()
-    path = out / "confusion.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out / "confusion.png", dpi=110)
 
 
 def _fig_roc(summary: dict, out: Path) -> str | None:
@@ -89,11 +93,7 @@ def _fig_roc(summary: dict, out: Path) -> str | None:
     ax.set_ylabel("true positive rate (known accepted)")
     ax.set_title("Novelty detection, pooled over folds", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    path = out / "roc.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out / "roc.png", dpi=110)
 
 
 def _fig_generated(summary: dict, out: Path) -> str:
@@ -106,11 +106,7 @@ def _fig_generated(summary: dict, out: Path) -> str:
     for ax, c in zip(np.atleast_1d(axes), classes):
         draw_polar(ax, np.asarray(gen[c]), title=c.replace("_", " "))
     fig.suptitle("MPE grid given each class (fold 1 model)", fontsize=9)
-    fig.tight_layout()
-    path = out / "generated.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out / "generated.png", dpi=110)
 
 
 def _fig_completions(summary: dict, out: Path) -> str:
@@ -126,11 +122,7 @@ def _fig_completions(summary: dict, out: Path) -> str:
         draw_polar(row[0], true, mask, f"{e['label'].replace('_', ' ')}: true")
         draw_polar(row[1], np.where(masked < 0, 0, masked), mask, "masked (grey)")
         draw_polar(row[2], filled, mask, f"filled ({100 * e['accuracy']:.0f}% of mask)")
-    fig.tight_layout()
-    path = out / "completions.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out / "completions.png", dpi=100)
 
 
 def _fig_training(summary: dict, out: Path) -> str:
@@ -142,11 +134,7 @@ def _fig_training(summary: dict, out: Path) -> str:
     ax.set_xlabel("hard-EM iteration")
     ax.set_ylabel("mean training log-likelihood")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = out / "training.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out / "training.png", dpi=110)
 
 
 def _pct(m: float, s: float) -> str:
