@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from sklearn.metrics import roc_auc_score, roc_curve
 
 from .baselines.classify import classification_rate
 from .baselines.completion import make_view_masks
 from .model import DGSM, entropy
+from .tasks.queries import novelty, roc
 
-__all__ = ["ProtocolOptions", "run_protocol"]
+__all__ = ["ProtocolOptions", "floor_split", "run_protocol"]
 
 @dataclass
 class ProtocolOptions:
@@ -45,6 +45,15 @@ class ProtocolOptions:
         default_factory=lambda: {"width": 16, "epochs": 20, "steps": 200}
     )
     gan_max_test: int | None = 200
+
+
+def floor_split(dataset, test_floor: int):
+    """(train, test, novel) of one fold: known-class places off / on ``test_floor`` and the
+    novel-class places on ``test_floor``."""
+    known, novel = dataset.known_mask(), dataset.novel_mask()
+    on_floor = dataset.floor == test_floor
+    return (dataset.subset(known & ~on_floor), dataset.subset(known & on_floor),
+            dataset.subset(novel & on_floor))
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -74,14 +83,10 @@ def _dgsm_fold(
     rate, recalls, cm = classification_rate(test.label, pred, classes)
 
     # novelty: log P(x); threshold for online use chosen on TRAINING data only
-    known_score = model.score_samples(test.polar)
-    novel_score = model.score_samples(novel.polar) if len(novel) else np.zeros(0)
-    threshold = float(np.quantile(model.train_log_likelihood_, opts.novelty_quantile))
-    auc = None
-    if len(novel):
-        y = np.r_[np.ones(len(known_score)), np.zeros(len(novel_score))]
-        s = np.r_[known_score, novel_score]
-        auc = float(roc_auc_score(y, s))
+    nov = novelty(model, test.polar, novel.polar if len(novel) else None,
+                  quantile=opts.novelty_quantile)
+    known_score, threshold, auc = nov["score"], nov["threshold"], nov.get("auc")
+    novel_score = nov.get("novel_score", np.zeros(0))
 
     # completion: same masks for every method
     masked = test.polar.astype(np.int64).copy()
@@ -178,7 +183,6 @@ def run_protocol(
     """Run the four experiments over leave-one-floor-out folds; return the results."""
     opts = options or ProtocolOptions()
     known = dataset.known_mask()
-    novel_all = dataset.novel_mask()
     floors = sorted(int(f) for f in np.unique(dataset.floor[known]))
     if len(floors) < 2:
         raise ValueError(f"the protocol needs places on at least 2 floors, got floors {floors}")
@@ -186,9 +190,7 @@ def run_protocol(
     bar = _progress(len(floors), "folds", opts.progress)
     t_all = time.perf_counter()
     for k, f in enumerate(floors):
-        train = dataset.subset(known & (dataset.floor != f))
-        test = dataset.subset(known & (dataset.floor == f))
-        novel = dataset.subset(novel_all & (dataset.floor == f))
+        train, test, novel = floor_split(dataset, f)
         masks = make_view_masks(len(test), seed=10_000 + opts.seed * 100 + k, bins=opts.mask_bins)
         bar.set_postfix_str(f"floor {f}: DGSM")
         res = _dgsm_fold(train, test, novel, masks, opts, k)
@@ -233,10 +235,7 @@ def summarise(folds: list[dict], seconds: float) -> dict[str, Any]:
     pooled_novel = np.concatenate([f["novelty"]["novel_scores"] for f in folds])
     rocs = {}
     if pooled_novel.size:
-        y = np.r_[np.ones(pooled_known.size), np.zeros(pooled_novel.size)]
-        s = np.r_[pooled_known, pooled_novel]
-        fpr, tpr, _ = roc_curve(y, s)
-        rocs["DGSM"] = {"fpr": fpr.tolist(), "tpr": tpr.tolist(), "auc": float(roc_auc_score(y, s))}
+        rocs["DGSM"] = roc(pooled_known, pooled_novel)
     dev = "defaults chosen on a separate development building (simulator seed 1)"
     notes: dict[str, dict[str, str]] = {
         "classification": {"DGSM": dev + "; argmax_y P(y|x)"},
@@ -273,10 +272,7 @@ def summarise(folds: list[dict], seconds: float) -> dict[str, Any]:
             notes["completion"].setdefault(key, row.get("note", ""))
     for key, r in list(rocs.items()):
         if "known" in r and r["novel"]:
-            y = np.r_[np.ones(len(r["known"])), np.zeros(len(r["novel"]))]
-            s = np.r_[r["known"], r["novel"]]
-            fpr, tpr, _ = roc_curve(y, s)
-            rocs[key] = {"fpr": fpr.tolist(), "tpr": tpr.tolist(), "auc": float(roc_auc_score(y, s))}
+            rocs[key] = roc(r["known"], r["novel"])
         elif "known" in r:
             del rocs[key]
     summary["classification"] = {k: _mean_std(v) + (v,) for k, v in rows_cls.items()}

@@ -17,7 +17,7 @@ import numpy as np
 
 from spnkit.io import atomic_open
 
-__all__ = ["draw_polar", "write_report"]
+__all__ = ["draw_polar", "to_jsonable", "write_report"]
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
@@ -276,18 +276,23 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
         "</body></html>",
     ]
     _atomic_write_text(out / "report.html", "\n".join(parts))
-    _atomic_write_text(out / "results.json", json.dumps(_jsonable(summary), indent=1))
+    _atomic_write_text(out / "results.json", json.dumps(to_jsonable(summary), indent=1))
     return out / "report.md"
 
 
-def _jsonable(obj: Any) -> Any:
+def to_jsonable(obj: Any, max_array: int | None = None) -> Any:
+    """Nested dicts/lists/arrays/numpy scalars as plain JSON values.
+
+    ``max_array``: arrays with more elements are summarised as ``"array(shape) dtype"``.
+    """
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): to_jsonable(v, max_array) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [to_jsonable(v, max_array) for v in obj]
     if isinstance(obj, np.ndarray):
+        if max_array is not None and obj.size > max_array:
+            return f"array{obj.shape} {obj.dtype}"
         return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
         return obj.item()
     return obj
-

@@ -98,13 +98,11 @@ class BaselinesTask(Task):
             quick: bool = False) -> dict[str, Any]:
         from .. import baselines
         from ..baselines.completion import make_view_masks
+        from ..experiment import floor_split
 
         if not hasattr(data, "floor"):
             raise ValueError("dgsm.baselines needs a Dataset (with floors), got an array")
-        known, novel_all = data.known_mask(), data.novel_mask()
-        train = data.subset(known & (data.floor != test_floor))
-        test = data.subset(known & (data.floor == test_floor))
-        novel = data.subset(novel_all & (data.floor == test_floor))
+        train, test, novel = floor_split(data, test_floor)
         if not len(train) or not len(test):
             raise ValueError(f"test_floor {test_floor}: no training or test places on that split")
         masks = make_view_masks(len(test), seed=seed)

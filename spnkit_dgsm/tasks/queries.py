@@ -10,6 +10,18 @@ from sklearn.metrics import roc_auc_score, roc_curve
 from ..model import DGSM, check_polar, entropy
 
 
+def roc(known_score: Any, novel_score: Any) -> dict[str, Any]:
+    """ROC of a novelty score: known samples are positives (high score), novel negatives.
+
+    Returns ``{"fpr", "tpr", "auc"}`` (lists and a float).
+    """
+    known_score, novel_score = np.asarray(known_score), np.asarray(novel_score)
+    y = np.r_[np.ones(known_score.size), np.zeros(novel_score.size)]
+    s = np.r_[known_score, novel_score]
+    fpr, tpr, _ = roc_curve(y, s)
+    return {"fpr": fpr.tolist(), "tpr": tpr.tolist(), "auc": float(roc_auc_score(y, s))}
+
+
 def classify(model: DGSM, polar: Any) -> dict[str, Any]:
     """Class posterior P(y | x), its entropy (nats) and the predicted label per grid."""
     proba = model.predict_proba(polar)
@@ -44,10 +56,9 @@ def novelty(
     }
     if novel_polar is not None:
         nscore = model.score_samples(novel_polar)
-        y = np.r_[np.ones(score.size), np.zeros(nscore.size)]
-        s = np.r_[score, nscore]
-        fpr, tpr, _ = roc_curve(y, s)
-        out.update(novel_score=nscore, auc=float(roc_auc_score(y, s)), fpr=fpr, tpr=tpr)
+        curve = roc(score, nscore)
+        out.update(novel_score=nscore, auc=curve["auc"], fpr=np.asarray(curve["fpr"]),
+                   tpr=np.asarray(curve["tpr"]))
     return out
 
 
