@@ -60,7 +60,8 @@ def _train(args: argparse.Namespace) -> int:
     model = DGSM(**params).fit(train.polar, train.label)
     model.save(args.out)
     print(f"trained on {len(train)} places ({', '.join(model.classes_)}); "
-          f"{len(model.history_) - 1} hard-EM iterations; saved {args.out}")
+          f"{model.n_hard_iter_} hard-EM + {len(model.history_) - 1 - model.n_hard_iter_} soft-EM "
+          f"iterations; saved {args.out}")
     return 0
 
 
@@ -73,20 +74,6 @@ def _parse_option(text: str) -> tuple[str, Any]:
     except json.JSONDecodeError:
         value = raw
     return key.strip(), value
-
-
-def _summary(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _summary(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_summary(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        if obj.size <= 16:
-            return obj.tolist()
-        return f"array{obj.shape} {obj.dtype}"
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    return obj
 
 
 def _flatten_arrays(obj: Any, prefix: str = "") -> dict[str, np.ndarray]:
@@ -131,7 +118,9 @@ def _task(args: argparse.Namespace) -> int:
     model = DGSM.load(args.model) if args.model else None
     options = dict(_parse_option(o) for o in args.option)
     result = reg.tasks[name](model, data, **options)
-    text = json.dumps(_summary(result), indent=1, default=str)
+    from .report import to_jsonable
+
+    text = json.dumps(to_jsonable(result, max_array=16), indent=1, default=str)
     if args.out:
         out = Path(args.out)
         if out.suffix == ".npz":

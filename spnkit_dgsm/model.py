@@ -97,7 +97,8 @@ class DGSM:
         defaults were chosen on a separate development building (simulator seed 1),
         never on the evaluation floors; see the report.
     refine_iter:
-        Soft-EM iterations after hard EM (0 = hard EM only, as in the paper). Soft EM
+        At most this many soft-EM iterations after hard EM (0 = hard EM only, as in the
+        paper); they stop when the mean log-likelihood changes by less than 1e-6. Soft EM
         climbs the exact likelihood from the hard-EM solution.
     class_prior:
         ``"train"``: the root weights are the class shares of the training set;
@@ -271,7 +272,9 @@ class DGSM:
         )
         self.n_hard_iter_ = len(self.history_) - 1
         if self.refine_iter > 0:
-            refined = net.fit(X, method="soft_em", max_iter=self.refine_iter, tol=0.0,
+            # stops early once the likelihood stops moving: on 1176-cell grids the
+            # posteriors are nearly one-hot, so soft EM settles after one or two steps
+            refined = net.fit(X, method="soft_em", max_iter=self.refine_iter, tol=1e-6,
                               smoothing=min(self.smoothing, 0.01), verbose=self.verbose)
             self.history_ = list(self.history_) + list(refined)[1:]
         counts = np.bincount(y.astype(np.int64), minlength=len(classes)).astype(np.float64)
