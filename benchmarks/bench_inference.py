@@ -1,6 +1,15 @@
 """Inference benchmark on a DGSM-size network (not a test; prints a table).
 
-    python benchmarks/bench_inference.py [--quick] [--spflow] [--json out.json]
+    python benchmarks/bench_inference.py [--quick] [--spflow] [--startup]
+        [--before OLD_SOURCE_TREE] [--json out.json]
+
+Side by side in one run: spnkit on the indicator form and on the ``Categorical``-leaf
+form of the network, a plain layered torch implementation of the same network
+(``benchmarks/torch_spn.py``; torch is a benchmark-only extra), SPFlow where
+installed (``--spflow``), and with ``--before DIR`` the same spnkit measurements of
+another source tree (e.g. a checkout of main) run in a subprocess in the same run,
+printed as a before/after table with ratios. Also: MPE ms per grid, one hard-EM
+iteration over 2000 grids, 2 threads vs 1 thread, the machine load.
 
 Measures, on the network of ``benchmarks/dgsm_net.py`` (1176 three-state variables,
 ~54.5k nodes): node/edge/parameter counts, compile time (layout; kernel JIT cold
@@ -35,8 +44,6 @@ from dgsm_net import build_dgsm_net, random_grids
 
 import spnkit as sk
 
-# figures stated in the project issue for SPFlow 1.1 on a 2-core machine
-SPFLOW_REFERENCE = {"batch 1024": 1800.0, "batch 1": 190.0}
 
 
 def median_rate(fn, n_items: int, repeats: int, min_time: float = 0.2) -> float:
@@ -139,117 +146,156 @@ def spflow_bench(quick: bool) -> dict[str, float] | str:
     return res
 
 
+SPNKIT_KEYS = ("ind B=1", "ind B=64", "ind B=1024", "cat B=1", "cat B=64", "cat B=1024",
+               "ind 25% missing B=1024", "1 thread B=1024", "MPE ms B=1", "MPE ms/grid B=64",
+               "EM iteration s (2000 grids)")
+
+
+def measure_spnkit(reps: int) -> dict[str, float]:
+    """The spnkit figures of the table (public API only, so an old tree runs it too)."""
+    import numba
+
+    root = build_dgsm_net()
+    net = sk.compile(root)
+    from torch_spn import to_categorical_leaves
+
+    cnet = sk.compile(to_categorical_leaves(root))
+    X = random_grids(1024, seed=1)
+    out: dict[str, float] = {}
+    for tag, nt in (("ind", net), ("cat", cnet)):
+        for bs in (1, 64, 1024):
+            xb = X[:bs]
+            out[f"{tag} B={bs}"] = median_rate(lambda xb=xb, nt=nt: nt.log_likelihood(xb), bs,
+                                               reps)
+    Xm = random_grids(1024, seed=1, missing=0.25)
+    out["ind 25% missing B=1024"] = median_rate(lambda: net.log_likelihood(Xm), 1024, reps)
+    nthreads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        out["1 thread B=1024"] = median_rate(lambda: net.log_likelihood(X), 1024, reps)
+    finally:
+        numba.set_num_threads(nthreads)
+    miss = random_grids(64, seed=2, missing=0.25)
+    out["MPE ms B=1"] = 1000.0 / median_rate(lambda: net.mpe(miss[:1]), 1, reps)
+    out["MPE ms/grid B=64"] = 1000.0 / median_rate(lambda: net.mpe(miss), 64, reps)
+    data = random_grids(2000, seed=3)
+    enet = net.copy()
+    times = []
+    for _ in range(max(3, reps // 2)):
+        h = enet.fit(data, method="hard_em", max_iter=1, tol=0.0, verbose=False)
+        times.append(h.times[0])
+    out["EM iteration s (2000 grids)"] = statistics.median(times)
+    return out
+
+
+def measure_torch(reps: int) -> dict[str, float] | str:
+    try:
+        import torch
+        from torch_spn import TorchLayeredSPN
+    except Exception as exc:  # noqa: BLE001
+        return f"not available ({type(exc).__name__}: {exc})"
+    torch.set_num_threads(os.cpu_count() or 1)
+    root = build_dgsm_net()
+    tnet = TorchLayeredSPN(root)
+    X = random_grids(1024, seed=1)
+    ref = sk.compile(root).log_likelihood(X[:64])
+    got = tnet.log_likelihood(X[:64]).numpy()
+    err = float(np.max(np.abs(got - ref)))
+    out = {"max |torch - spnkit| log-lik": err}
+    for bs in (1, 64, 1024):
+        xb = X[:bs]
+        out[f"B={bs}"] = median_rate(lambda xb=xb: tnet.log_likelihood(xb), bs, reps)
+    return out
+
+
+def _before(tree: str, reps: int) -> dict[str, float]:
+    """``measure_spnkit`` of another source tree, in a subprocess."""
+    env = {**os.environ, "PYTHONPATH": str(Path(tree).resolve())}
+    code = ("import json, sys; sys.path.insert(0, %r); import bench_inference as b; "
+            "print(json.dumps(b.measure_spnkit(%d)))" % (str(HERE), reps))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       check=True, cwd=tree)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
     ap.add_argument("--spflow", action="store_true", help="also time SPFlow (slow)")
+    ap.add_argument("--startup", action="store_true",
+                    help="also time kernel JIT (cold) and cached start-up in subprocesses")
+    ap.add_argument("--before", help="source tree of the old code to measure side by side")
     ap.add_argument("--json", help="also write the results to this JSON file")
     args = ap.parse_args()
     reps = 3 if args.quick else 7
     cores = os.cpu_count() or 1
-    res: dict[str, object] = {"cores": cores, "numba_threads": sk._numba_config.num_threads()}
-
+    res: dict[str, object] = {"cores": cores, "numba_threads": sk._numba_config.num_threads(),
+                              "load_before": os.getloadavg()}
     t0 = time.perf_counter()
     root = build_dgsm_net()
     res["build_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    sk.validate(root)
-    res["validate_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
     net = sk.compile(root)
-    res["compile_layout_s"] = time.perf_counter() - t0
-    kinds = net.kind
-    res["counts"] = {
-        "indicators": int((kinds == 0).sum()), "sums": net.num_sums,
-        "products": net.num_products, "nodes": net.num_nodes, "edges": net.num_edges,
-        "weights": int(net.weights.size), "params": net.num_params, "depth": net.depth,
-        "scale_groups": net.num_groups,
-    }
-    tmp = Path(tempfile.mkdtemp())
-    model = tmp / "dgsm.spn"
-    net.save(model)
-
-    # kernel compile: cold (empty numba cache dir) and cached (warm cache), fresh processes
-    code = STARTUP_CODE.format(path=str(model))
-    cold = subprocess_time(code, {"NUMBA_CACHE_DIR": str(tmp / "numba_cold")})
-    subprocess_time(code, {})  # make sure the default cache is warm
-    warm = [subprocess_time(code, {}) for _ in range(3)]
-    res["jit_cold_s"] = cold["first_ll"] + cold["first_mpe"]
-    res["startup_cached_s"] = statistics.median(w["total"] for w in warm)
-    res["startup_cached_detail"] = warm[-1]
-
-    X = {"full": random_grids(1024, seed=1), "25% missing": random_grids(1024, seed=1,
-                                                                        missing=0.25)}
-    ll = {}
-    for name, data in X.items():
-        for bs in (1, 64, 1024):
-            xb = data[:bs]
-            ll[f"{name}, batch {bs}"] = median_rate(lambda xb=xb: net.log_likelihood(xb), bs,
-                                                    reps)
-    res["ll_samples_per_s"] = ll
-    # CPU time per sample (all threads): robust to other processes sharing the cores
-    cpu = {}
-    for name, data in X.items():
-        net.log_likelihood(data)
-        c0, w0 = time.process_time(), time.perf_counter()
-        for _ in range(3):
-            net.log_likelihood(data)
-        cpu[name] = (time.process_time() - c0) / (3 * len(data))
-        res.setdefault("ll_wall_s_per_sample_1024", {})[name] = (time.perf_counter() - w0) / (
-            3 * len(data))
-    res["ll_cpu_s_per_sample_1024"] = cpu
-    mpe = {}
-    miss = random_grids(64, seed=2, missing=0.25)
-    for bs in (1, 64):
-        xb = miss[:bs]
-        for up in ("max", "sum"):
-            r = median_rate(lambda xb=xb, up=up: net.mpe(xb, upward=up), bs, reps)
-            mpe[f"upward={up}, batch {bs}"] = 1000.0 / r
-    res["mpe_ms_per_grid"] = mpe
-    res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    try:
-        res["load_average"] = os.getloadavg()
-    except OSError:  # pragma: no cover
-        pass
-    er = exp_rate()
-    res["numpy_exp_per_s_1core"] = er
-    res["numpy_matmul_gflops"] = matmul_gflops()
-    limit = er * cores / net.num_nodes
-    res["exp_bound_limit_samples_per_s"] = limit
-    best = ll["full, batch 1024"]
-    res["fraction_of_exp_bound"] = best / limit
+    res["compile_s"] = time.perf_counter() - t0
+    res["counts"] = {"nodes": net.num_nodes, "edges": net.num_edges,
+                     "weights": int(net.weights.size), "depth": net.depth}
+    if args.startup:
+        tmp = Path(tempfile.mkdtemp())
+        model = tmp / "dgsm.spn"
+        net.save(model)
+        code = STARTUP_CODE.format(path=str(model))
+        cold = subprocess_time(code, {"NUMBA_CACHE_DIR": str(tmp / "numba_cold")})
+        subprocess_time(code, {})
+        warm = [subprocess_time(code, {}) for _ in range(3)]
+        res["jit_cold_s"] = cold["first_ll"] + cold["first_mpe"]
+        res["startup_cached_s"] = statistics.median(w["total"] for w in warm)
+    before = _before(args.before, reps) if args.before else None
+    after = measure_spnkit(reps)
+    torch_res = measure_torch(reps)
+    res.update(spnkit=after, before=before, torch=torch_res)
     if args.spflow:
         res["spflow"] = spflow_bench(args.quick)
-    res["spflow_reference_from_issue"] = SPFLOW_REFERENCE
-    res["ratio_to_spflow_reference_batch1024"] = best / SPFLOW_REFERENCE["batch 1024"]
+    res["load_after"] = os.getloadavg()
+    res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    res["numpy_matmul_gflops"] = matmul_gflops()
 
     c = res["counts"]
-    print(f"network: {c['nodes']} nodes ({c['indicators']} indicators, {c['sums']} sums, "
-          f"{c['products']} products), {c['edges']} edges, {c['weights']} weights, "
-          f"depth {c['depth']}, {c['scale_groups']} scale groups")
-    print(f"build {res['build_s']:.2f} s, validate {res['validate_s']:.2f} s, compile (layout) "
-          f"{res['compile_layout_s']:.2f} s, kernel JIT cold {res['jit_cold_s']:.1f} s, "
-          f"cached start-up (import+load+first query) {res['startup_cached_s']:.2f} s")
-    print(f"cores {cores}, numba threads {res['numba_threads']}, load average "
-          f"{res.get('load_average', '?')} (other processes share the cores)")
-    print("log-likelihood (samples/s, median):")
-    for k, v in ll.items():
-        print(f"  {k:<26} {v:>10.0f}")
-    for k, v in cpu.items():
-        print(f"  {k}, batch 1024: {v * 1e6:.1f} CPU-us per sample = {1 / v:.0f} samples per "
-              f"CPU-second ({cores / v:.0f}/s if the {cores} cores were ours alone)")
-    print("MPE completion (ms per grid, median):")
-    for k, v in mpe.items():
-        print(f"  {k:<26} {v:>10.3f}")
-    print(f"peak RSS {res['peak_rss_mb']:.0f} MB")
-    print(f"numpy float32 exp {er / 1e9:.2f} G/s per core, matmul "
-          f"{res['numpy_matmul_gflops']:.0f} GFLOP/s; exp-bound limit {limit:.0f} samples/s "
-          f"({cores} cores x exp rate / {net.num_nodes} nodes); ours at batch 1024 = "
-          f"{res['fraction_of_exp_bound']:.2f} of it")
-    print(f"vs SPFlow reference from the issue ({SPFLOW_REFERENCE['batch 1024']:.0f}/s at "
-          f"batch 1024): x{res['ratio_to_spflow_reference_batch1024']:.1f}")
+    print(f"network: {c['nodes']} nodes, {c['edges']} edges, {c['weights']} weights, depth "
+          f"{c['depth']}; build {res['build_s']:.2f} s, compile {res['compile_s']:.2f} s")
+    if args.startup:
+        print(f"kernel JIT cold {res['jit_cold_s']:.1f} s, cached start-up "
+              f"{res['startup_cached_s']:.2f} s")
+    print(f"cores {cores}, numba threads {res['numba_threads']}, load average before "
+          f"{res['load_before']}, after {res['load_after']} (other processes share the cores)")
+    print("medians; log-likelihood in samples/s (ind = indicator leaves, cat = Categorical "
+          "leaves)")
+    hdr = f"  {'':<30} {'before':>10} {'after':>10} {'after/before':>12}"
+    print(hdr if before else f"  {'':<30} {'spnkit':>10}")
+    for k in SPNKIT_KEYS:
+        a = after[k]
+        if before:
+            b = before.get(k, float("nan"))
+            better = (a / b) if "ms" not in k and " s " not in k else (b / a)
+            print(f"  {k:<30} {b:>10.4g} {a:>10.4g} {better:>11.2f}x")
+        else:
+            print(f"  {k:<30} {a:>10.4g}")
+    print(f"  cat / ind speed: " + ", ".join(
+        f"B={bs} {after[f'cat B={bs}'] / after[f'ind B={bs}']:.2f}" for bs in (1, 64, 1024)))
+    print(f"  2 threads / 1 thread at B=1024: {after['ind B=1024'] / after['1 thread B=1024']:.2f}")
+    if isinstance(torch_res, dict):
+        print(f"torch layered (float32), max |log-lik difference| "
+              f"{torch_res['max |torch - spnkit| log-lik']:.2e}:")
+        for bs in (1, 64, 1024):
+            t = torch_res[f"B={bs}"]
+            print(f"  B={bs:<5} torch {t:>9.4g}/s   spnkit ind / torch {after[f'ind B={bs}'] / t:.2f}"
+                  f"   cat / torch {after[f'cat B={bs}'] / t:.2f}"
+                  + (f"   before ind / torch {before[f'ind B={bs}'] / t:.2f}" if before else ""))
+    else:
+        print(f"torch: {torch_res}")
     if "spflow" in res:
         print(f"SPFlow measured here: {res['spflow']}")
+    print(f"numpy float32 matmul {res['numpy_matmul_gflops']:.0f} GFLOP/s, peak RSS "
+          f"{res['peak_rss_mb']:.0f} MB")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2, default=float))
 
