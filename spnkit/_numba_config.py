@@ -3,6 +3,8 @@
 - ``cache=True``: compiled kernels are stored next to the sources, so a new process
   loads them instead of compiling (cached start-up well under a second).
 - ``parallel=True``: kernels use ``prange`` over batch chunks.
+- ``nogil=True``: kernels release the GIL, so threads querying one network (each
+  with its own work buffers, see ``CompiledSPN._workspace``) run in parallel.
 - ``FASTMATH``: reassociation/contraction/approximate functions, but *not* the
   ``nnan``/``ninf`` flags, because the kernels rely on ``-inf`` (log 0) and NaN checks.
 """
@@ -17,9 +19,9 @@ CACHE = os.environ.get("SPNKIT_NUMBA_CACHE", "1") != "0"
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 #: options for kernels that run parallel over batch chunks
-PARALLEL_OPTS = {"cache": CACHE, "parallel": True, "fastmath": FASTMATH, "nogil": False}
+PARALLEL_OPTS = {"cache": CACHE, "parallel": True, "fastmath": FASTMATH, "nogil": True}
 #: options for serial helpers called from kernels
-SERIAL_OPTS = {"cache": CACHE, "fastmath": FASTMATH}
+SERIAL_OPTS = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True}
 
 
 def njit_parallel(fn):

@@ -27,6 +27,7 @@ float64 log-space reference path.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
@@ -280,7 +281,7 @@ class CompiledSPN:
         self.report = report
         #: free-form JSON-able metadata saved with the model (e.g. class names)
         self.metadata: dict[str, Any] = {}
-        self._ws: dict[tuple, Any] = {}
+        self._tls = threading.local()
         self._set_sum_weights(sum_weights)
         self.depth = self._compute_depth()
 
@@ -443,7 +444,7 @@ class CompiledSPN:
         new.__dict__.update(self.__dict__)
         new._tables = [tb.copy() for tb in self._tables]
         new.metadata = dict(self.metadata)
-        new._ws = {}
+        new._tls = threading.local()
         new._set_sum_weights(self._weights.copy())
         return new
 
@@ -573,15 +574,29 @@ class CompiledSPN:
         return serial if T == 1 else parallel
 
     def _workspace(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
+        """This thread's reusable work buffer ``name`` (never shared between threads)."""
+        cache = getattr(self._tls, "ws", None)
+        if cache is None:
+            cache = self._tls.ws = {}
         key = (name, shape, np.dtype(dtype).str)
-        ws = self._ws.get(key)
+        ws = cache.get(key)
         if ws is None:
             # keep one workspace per name (drop buffers of other shapes)
-            for k in [k for k in self._ws if k[0] == name]:
-                del self._ws[k]
+            for k in [k for k in cache if k[0] == name]:
+                del cache[k]
             ws = np.zeros(shape, dtype=dtype)
-            self._ws[key] = ws
+            cache[key] = ws
         return ws
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle the layout and parameters, never the per-thread work buffers."""
+        state = dict(self.__dict__)
+        state.pop("_tls", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._tls = threading.local()
 
     def _scaled_ws(self, T: int, B: int):
         G, nv = self.num_groups, max(self.num_vars, 1)

@@ -1,0 +1,61 @@
+"""One network queried from many threads gives exactly the serial results."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import spnkit as sk
+from spnkit.testing import random_evidence, random_spn
+
+THREADS = 4
+TASKS = 24
+
+
+@pytest.fixture(scope="module")
+def net_and_data():
+    rng = np.random.default_rng(7)
+    root = random_spn(rng, num_vars=10, depth=4, max_children=3)
+    net = sk.compile(root)
+    # batch sizes cover the single-chunk (serial kernel) and multi-chunk (parallel) paths
+    sizes = [1, 3, 70, 200] * (TASKS // 4)
+    data = [random_evidence(root, rng, n, p_missing=0.3) for n in sizes]
+    return net, data
+
+
+QUERIES = {
+    "log_likelihood": lambda net, X, i: net.log_likelihood(X),
+    "log_likelihood log": lambda net, X, i: net.log_likelihood(X, method="log"),
+    "log_max_product": lambda net, X, i: net.log_max_product(X),
+    "mpe": lambda net, X, i: np.column_stack(net.mpe(X)),
+    "sample": lambda net, X, i: net.sample(len(X), evidence=X, seed=i),
+    "expected_counts": lambda net, X, i: net.expected_counts(X)[0],
+    "mpe_counts": lambda net, X, i: net.mpe_counts(X)[0],
+    "node_log_values": lambda net, X, i: net.node_log_values(X, np.arange(net.num_nodes)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(QUERIES))
+def test_threads_equal_serial(net_and_data, name):
+    net, data = net_and_data
+    q = QUERIES[name]
+    serial = [q(net, X, i) for i, X in enumerate(data)]
+    with ThreadPoolExecutor(THREADS) as ex:
+        # every task twice, interleaved, so that calls of different shapes overlap
+        futs = [ex.submit(q, net, data[i % TASKS], i % TASKS) for i in range(2 * TASKS)]
+        got = [f.result() for f in futs]
+    for i, g in enumerate(got):
+        np.testing.assert_array_equal(g, serial[i % TASKS], err_msg=f"{name}, task {i}")
+
+
+def test_pickle_has_no_work_buffers(net_and_data):
+    import pickle
+
+    net, data = net_and_data
+    before = len(pickle.dumps(net))
+    net.log_likelihood(data[3])  # allocates this thread's work buffers
+    net.mpe(data[3])
+    after = pickle.dumps(net)
+    assert len(after) == before
+    back = pickle.loads(after)
+    np.testing.assert_array_equal(back.log_likelihood(data[2]), net.log_likelihood(data[2]))
