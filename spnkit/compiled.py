@@ -400,8 +400,12 @@ class CompiledSPN:
                 f"num_edges={self.num_edges}, num_params={self.num_params}, depth={self.depth})")
 
     # ------------------------------------------------------------------ parameters
-    def set_weights(self, w: np.ndarray) -> None:
-        """Replace all sum weights (one per sum edge); renormalised per sum node."""
+    def set_weights(self, w: np.ndarray, normalize: bool = True) -> None:
+        """Replace all sum weights (one per sum edge); renormalised per sum node.
+
+        ``normalize=False`` sets them exactly as given (e.g. to copy the parameters
+        of another network bit for bit); they must then already sum to one.
+        """
         w = np.asarray(w, dtype=np.float64)
         if w.shape != self._weights.shape:
             raise ValueError(
@@ -419,6 +423,14 @@ class CompiledSPN:
             raise ValueError(
                 f"set_weights: sum node {int(self.sum_nodes[i])} has weights summing to 0"
             )
+        if not normalize:
+            if np.any(np.abs(totals - 1.0) > 1e-6):
+                i = int(np.flatnonzero(np.abs(totals - 1.0) > 1e-6)[0])
+                raise ValueError(f"set_weights(normalize=False): sum node "
+                                 f"{int(self.sum_nodes[i])} has weights summing to "
+                                 f"{totals[i]:.9g}, expected 1")
+            self._set_sum_weights(w.copy())
+            return
         self._set_sum_weights(w / np.repeat(totals, np.diff(self.sum_edge_ptr)))
 
     def set_leaf_params(self, kind: str, params: dict[str, np.ndarray]) -> None:
@@ -1004,10 +1016,27 @@ class CompiledSPN:
         return out, total
 
     def fit(self, X: Any, **kw: Any) -> Any:
-        """Learn the parameters from data (see :func:`spnkit.learn.fit`)."""
-        from .learn import fit
+        """Learn the parameters from data (see :func:`spnkit.learn.fit`).
 
-        return fit(self, X, **kw)
+        ``client=``: a ``distributed.Client`` (the E steps run on its Dask workers,
+        see :mod:`spnkit.distributed`) or an E-step source.
+        """
+        from .learn import fit
+        from .learn.estep import is_estep_source
+
+        client = kw.pop("client", None)
+        if client is None or is_estep_source(client):
+            return fit(self, X, client=client, **kw)
+        if kw.get("method") == "gradient":
+            raise ValueError("client: distributed training supports method='hard_em' and "
+                             "'soft_em', got method='gradient'")
+        from .distributed.fit import ClusterStats
+
+        engine = ClusterStats(client, self, X)
+        try:
+            return fit(self, X, estep=engine, **kw)
+        finally:
+            engine.close()
 
     # ------------------------------------------------------------------ files
     def save(self, path: Any, metadata: dict[str, Any] | None = None) -> None:

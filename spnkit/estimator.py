@@ -49,7 +49,7 @@ class SPNEstimator(DensityMixin, BaseEstimator):
         smoothing: float | None = None,
         init: str | None = None,
         seed: int | None = None,
-        learn_leaves: bool = False,
+        learn_leaves: bool | None = None,
         class_var: int | None = None,
         fit_options: dict | None = None,
         verbose: bool = False,

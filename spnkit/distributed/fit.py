@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import time
 import uuid
 from collections.abc import Sequence
@@ -27,7 +28,6 @@ import numpy as np
 
 from ..learn import _netops
 from ..learn.stats import EMStats
-from . import _local
 
 __all__ = ["ClusterStats", "IncompleteStatistics", "fit_distributed"]
 
@@ -43,11 +43,7 @@ class IncompleteStatistics(RuntimeError):
 # ---------------------------------------------------------------- worker side
 def _apply_params(net: Any, params: dict[str, np.ndarray]) -> None:
     """Set the parameters exactly (no renormalisation, so workers match the driver bit for bit)."""
-    w = np.array(params["weights"], dtype=np.float64)
-    if hasattr(net, "_set_sum_weights"):
-        net._set_sum_weights(w)
-    else:  # pragma: no cover - other network types
-        _netops.set_weights(net, w)
+    net.set_weights(np.array(params["weights"], dtype=np.float64), normalize=False)
     for kind, _, old in _netops.leaf_groups(net):
         new = {k: np.asarray(params[f"leaf.{kind}.{k}"]) for k in old
                if f"leaf.{kind}.{k}" in params}
@@ -55,27 +51,36 @@ def _apply_params(net: Any, params: dict[str, np.ndarray]) -> None:
             _netops.set_leaf_params(net, kind, dict(old, **new))
 
 
-def _worker_net(net: Any, params: dict[str, np.ndarray] | None, engine: str, version: int) -> Any:
-    """This worker thread's private copy of ``net`` with the parameters of ``version``.
+#: per training run (engine id): (parameter version, the network with those parameters)
+_NETS: dict[str, tuple[int, Any]] = {}
+_NETS_LOCK = threading.Lock()
 
-    The scattered network is never mutated nor run (with an in-process cluster it
-    may be the driver's own object, and a network's work buffers must not be shared
-    by threads); each thread keeps one copy per training run and updates it in
-    place when a new parameter version arrives.
+
+def _worker_net(net: Any, params: dict[str, np.ndarray] | None, engine: str, version: int) -> Any:
+    """This worker's network with the parameters of ``version`` (shared by its threads).
+
+    The scattered network is never mutated (with an in-process cluster it may be the
+    driver's own object): each new parameter version gets a copy that shares the
+    layout (copy-on-write parameters). Queries are thread-safe, so all threads of
+    the worker use the same copy.
     """
-    slot = _local.thread_slot(engine)
-    if slot.get("version") != version:
-        local = slot.get("net")
-        if local is None:
-            local = slot["net"] = net.copy()
-        if params is not None:
-            _apply_params(local, params)
-        slot["version"] = version
-    return slot["net"]
+    with _NETS_LOCK:
+        got = _NETS.get(engine)
+        if got is not None and got[0] == version:
+            return got[1]
+    local = net.copy()
+    if params is not None:
+        _apply_params(local, params)
+    with _NETS_LOCK:
+        got = _NETS.get(engine)
+        if got is None or got[0] < version:
+            _NETS[engine] = (version, local)
+    return local
 
 
 def _forget(engine: str) -> None:
-    _local.forget(engine)
+    with _NETS_LOCK:
+        _NETS.pop(engine, None)
 
 
 def _parts(chunk: Any) -> list[np.ndarray]:
@@ -283,6 +288,6 @@ def fit_distributed(net: Any, X: Any, client: Any, method: str = "hard_em", *,
 
     engine = ClusterStats(client, net, X, retries=retries)
     try:
-        return fit(net, X, method=method, client=engine, **kwargs)
+        return fit(net, X, method=method, estep=engine, **kwargs)
     finally:
         engine.close()

@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 
 from ..learn import _netops
-from ._local import thread_copy
 
 __all__ = ["log_likelihood_dask", "mpe_dask", "novelty_dask", "posterior_dask",
            "scatter_network"]
@@ -59,25 +58,24 @@ def _resolve(net: Any, client: Any) -> tuple[Any, Any]:
 
 
 def _ll_block(block: np.ndarray, net: Any) -> np.ndarray:
-    net = thread_copy(net)
     return net.log_likelihood(block) if len(block) else np.zeros(0)
 
 
 def _mpe_block(block: np.ndarray, net: Any, upward: str) -> np.ndarray:
     if not len(block):
         return np.asarray(block, dtype=np.float64)
-    out = thread_copy(net).mpe(block, upward=upward)
+    out = net.mpe(block, upward=upward)
     return np.asarray(out[0] if isinstance(out, tuple) else out)
 
 
 def _post_block(block: np.ndarray, net: Any, var: int) -> np.ndarray:
-    return thread_copy(net).posterior(block, var)
+    return net.posterior(block, var)
 
 
 def _novelty_block(block: np.ndarray, net: Any, class_var: int) -> np.ndarray:
     Xm = np.array(block, dtype=np.float64)
     Xm[:, class_var] = -1
-    return thread_copy(net).log_likelihood(Xm) if len(Xm) else np.zeros(0)
+    return net.log_likelihood(Xm) if len(Xm) else np.zeros(0)
 
 
 def log_likelihood_dask(net: Any, X: Any, client: Any = None) -> Any:

@@ -13,8 +13,9 @@ import numpy as np
 
 from . import _netops
 from .checkpoint import load_state, save_state
-from .data import DataSource, as_source
-from .em import UPWARD_KINDS, e_step, m_step
+from .data import DataSource
+from .em import UPWARD_KINDS, m_step
+from .estep import LocalEStep, is_estep_source
 from .history import Callback, FitHistory, IterationInfo
 from .smoothing import check_smoothing, smoothing_at
 
@@ -75,7 +76,7 @@ def fit(
     weighted: bool = True,
     initial_count: float = 0.0,
     accumulate: bool = False,
-    learn_leaves: bool = False,
+    learn_leaves: bool | None = None,
     leaf_smoothing: float | None = None,
     var_floor: float = 1e-6,
     objective: str = "generative",
@@ -90,6 +91,7 @@ def fit(
     checkpoint_every: int = 1,
     resume: bool | str = False,
     client: Any = None,
+    estep: Any = None,
 ) -> FitHistory:
     """Train ``net`` in place and return its :class:`FitHistory`.
 
@@ -130,8 +132,10 @@ def fit(
             iteration t uses ``initial_count + sum of counts so far``; otherwise
             ``initial_count + counts of this iteration``. (With soft EM this gives
             up the guarantee that the likelihood never decreases.)
-        learn_leaves: also learn leaf parameters (categorical/Bernoulli
-            probabilities, Gaussian mean and variance) in EM.
+        learn_leaves: learn the leaf parameters (categorical/Bernoulli
+            probabilities, Gaussian mean and variance) too. Default (None): True for
+            EM, so ``fit`` learns every parameter; ``False`` freezes the leaves.
+            ``method="gradient"`` learns sum weights only (None means False there).
         leaf_smoothing: additive smoothing of leaf state counts (default: ``smoothing``).
         var_floor: minimum variance of learnt Gaussian leaves.
         objective: gradient objective, ``"generative"`` (log P(x)) or
@@ -148,9 +152,13 @@ def fit(
             start fresh) or a checkpoint directory (must exist): continue an
             interrupted run (same options) from its state; ``max_iter`` counts all
             updates, before and after the interruption.
-        client: a ``distributed.Client``: run the E steps on its Dask workers
-            (``X`` then is a Dask array chunked by rows, a list of ``.npy`` paths or
-            a Dask bag of row arrays); hard and soft EM only. See
+        estep: an E-step source (see :mod:`spnkit.learn.estep`), e.g.
+            ``spnkit.distributed.ClusterStats(client, net, X)``: the E steps and
+            likelihoods come from it instead of local passes over ``X``; hard and
+            soft EM only. ``net.fit(X, client=client)`` builds the Dask one.
+        client: an E-step source (kept for the old spelling; same as ``estep``).
+            A Dask client itself is accepted by ``CompiledSPN.fit`` (which builds
+            the source), not here: the learning layer does not import
             :mod:`spnkit.distributed`.
 
     Raises:
@@ -180,6 +188,20 @@ def fit(
     checkpoint_every = _check_int("checkpoint_every", checkpoint_every, 1)
     if chunk_size is not None:
         chunk_size = _check_int("chunk_size", chunk_size, 1)
+    if client is not None:
+        if estep is not None:
+            raise ValueError("client, estep: pass one E-step source, got both")
+        if not is_estep_source(client):
+            raise TypeError("client: spnkit.learn.fit expects an E-step source (an object with "
+                            "e_step and mean_loglik, e.g. spnkit.distributed.ClusterStats); "
+                            f"got {type(client).__name__}; to pass a Dask client call "
+                            "net.fit(X, client=client)")
+        estep, client = client, None
+    if estep is not None and not is_estep_source(estep):
+        raise TypeError(f"estep: expected an E-step source (e_step and mean_loglik methods), "
+                        f"got {type(estep).__name__}")
+    if learn_leaves is None:
+        learn_leaves = method != "gradient"
     if callable(callbacks):
         callbacks = [callbacks]
     callbacks = list(callbacks)
@@ -199,18 +221,14 @@ def fit(
             raise ValueError(f"class_var: expected a variable index < "
                              f"{_netops.num_vars(net)}, got {class_var}")
 
-    engine, own_engine = None, False
-    if client is not None:
+    if estep is not None:
         if method == "gradient":
-            raise ValueError("client: distributed training supports method='hard_em' and "
+            raise ValueError("estep: distributed training supports method='hard_em' and "
                              "'soft_em', got method='gradient'")
-        from ..distributed.fit import ClusterStats
-
-        engine = client if isinstance(client, ClusterStats) else ClusterStats(client, net, X)
-        own_engine = engine is not client
-        source = None
+        engine, source = estep, None
     else:
-        source = as_source(X)
+        engine = LocalEStep(X, chunk_size)
+        source = engine.source
     rng = np.random.default_rng(seed)
     state: dict[str, Any] = {"iteration": 0, "accum": None, "adam": None}
     history = FitHistory(method=method)
@@ -254,14 +272,7 @@ def fit(
                 tot += float(np.sum(_conditional_ll(net, chunk, class_var)))
                 n += len(chunk)
             return tot / n
-        if engine is not None:
-            return engine.mean_loglik(net)
-        tot, n = 0.0, 0
-        for chunk in source.chunks(chunk_size):
-            chunk = _netops.check_data(net, chunk)
-            tot += float(np.sum(net.log_likelihood(chunk)))
-            n += len(chunk)
-        return tot / n
+        return engine.mean_loglik(net)
 
     def save_now() -> None:
         if checkpoint is not None:
@@ -295,14 +306,8 @@ def fit(
                 _gradient_epoch(net, source, ptr, rng, state, objective, class_var,
                                 learning_rate, batch_size, betas, chunk_size)
             else:
-                stats = None
-                if engine is not None:
-                    stats = engine.e_step(net, hard=hard, upward=upward, weighted=weighted,
-                                          learn_leaves=learn_leaves)
-                for chunk in (source.chunks(chunk_size) if engine is None else ()):
-                    st = e_step(net, chunk, hard=hard, upward=upward, weighted=weighted,
-                                learn_leaves=learn_leaves)
-                    stats = st if stats is None else stats + st
+                stats = engine.e_step(net, hard=hard, upward=upward, weighted=weighted,
+                                      learn_leaves=learn_leaves)
                 ll = stats.mean_loglik
                 if not math.isfinite(ll):
                     raise ValueError(
@@ -349,8 +354,6 @@ def fit(
     finally:
         if bar is not None:
             bar.close()
-        if own_engine:
-            engine.close()
     history.n_iter = state["iteration"]
     history.converged = stopped_by == "tol"
     history.stopped_by = stopped_by
