@@ -20,9 +20,27 @@ edge statistics (``expected_counts``, ``mpe_counts``) are aligned with
 ``net.weights``.
 
 Queries run batched, in chunks (bounded memory), parallel over chunks. Default
-``method="scaled"``: float32 scaled linear-domain arithmetic with exact fallback to
-the float64 log-space path for rows that could underflow; ``method="log"``: the
-float64 log-space reference path.
+``method="scaled"`` (``dtype="float32"``): scaled linear-domain arithmetic with exact
+fallback to the float64 log-space path for rows that could underflow;
+``method="log"`` (``dtype="float64"``): the float64 log-space path.
+
+Threads: a network can be queried from many threads at once (work buffers are per
+thread, parameters are replaced, never written in place, and the kernels release
+the GIL); each batch query also runs parallel over chunks of rows.
+
+Precision (what each path guarantees; tested in ``tests/core/test_precision.py``):
+
+- ``dtype="float32"`` (default): node values are stored as float32 with a per-row
+  power-of-two scale (no underflow: rows that could underflow are redone in
+  float64), sum weights and accumulations are float64. Every sum or product adds
+  at most one float32 rounding (relative 6e-8) per level, so log-values are
+  within about ``depth * 6e-8`` absolute (tested: <= 1e-6 relative, i.e.
+  ``|error| <= 1e-6 max(1, |log P|)``, on random networks, a 200k-child sum and
+  depth 800). A fully missing row gives log 1 = 0 to within 1e-9 (sums of
+  normalised weights are accumulated in float64 and round to exactly 1.0 in
+  float32). Zero-probability rows give exactly -inf.
+- ``dtype="float64"``: float64 log-space arithmetic throughout (log-sum-exp per
+  sum): about 1e-15 relative per level; slower.
 """
 
 from __future__ import annotations
@@ -57,6 +75,8 @@ __all__ = ["CompiledSPN", "compile"]
 KIND_INDICATOR, KIND_LEAF, KIND_SUM, KIND_PRODUCT = 0, 1, 2, 3
 VAR_UNUSED, VAR_CATEGORICAL, VAR_REAL = 0, 1, 2
 _METHODS = ("scaled", "log")
+#: value dtype of each path: ``dtype="float32"`` is the scaled path, ``"float64"`` the log path
+_DTYPES = {"float32": "scaled", "float64": "log"}
 #: rows per kernel call (bounds the memory of leaf tables and outputs)
 ROWS_PER_CALL = 16384
 #: batch columns of a node-major chunk buffer
@@ -345,8 +365,8 @@ class CompiledSPN:
         logw = np.zeros(E, dtype=np.float64)
         with np.errstate(divide="ignore"):
             logw[self.sum_edge_pos] = np.log(self._weights)
-        wlin = np.ones(E, dtype=np.float32)
-        wlin[self.sum_edge_pos] = self._weights.astype(np.float32)
+        wlin = np.ones(E, dtype=np.float64)
+        wlin[self.sum_edge_pos] = self._weights
         self.log_weights = logw
         self._wlin = wlin
 
@@ -620,16 +640,22 @@ class CompiledSPN:
                 self._workspace("W32", (T, 4, max(B, self._max_fanin)), np.float32),
                 self._workspace("W64", (T, 1, B), np.int64),
                 self._workspace("WI", (T, 3, B), np.int32),
-                self._workspace("A", (T, 2, self._dense_k, B), np.float32),
+                self._workspace("A", (T, 2, self._dense_k, B), np.float64),
                 self._workspace("AI", (T, self._dense_k, B), np.int32))
 
     def _log_ws(self, T: int, B: int, name: str = "V") -> np.ndarray:
         return self._workspace(name, (T, self.num_nodes, B), np.float64)
 
     @staticmethod
-    def _check_method(method: str) -> None:
+    def _check_method(method: str, dtype: str | None = None) -> str:
+        """The path to run: ``method``, or the one ``dtype`` selects."""
         if method not in _METHODS:
             raise ValueError(f"method: expected one of {_METHODS}, got {method!r}")
+        if dtype is None:
+            return method
+        if dtype not in _DTYPES:
+            raise ValueError(f"dtype: expected one of {tuple(_DTYPES)}, got {dtype!r}")
+        return _DTYPES[dtype]
 
     def _root_values(self, Xf: np.ndarray, maxmode: bool, method: str) -> np.ndarray:
         n = Xf.shape[0]
@@ -763,20 +789,26 @@ class CompiledSPN:
         return dt if dt.kind in "iu" else np.float64
 
     # ------------------------------------------------------------------ queries
-    def log_likelihood(self, X: Any, method: str = "scaled") -> np.ndarray:
-        """log P(x) per row (float64, shape (n,)); missing values are marginalised."""
-        self._check_method(method)
+    def log_likelihood(self, X: Any, method: str = "scaled",
+                       dtype: str | None = None) -> np.ndarray:
+        """log P(x) per row (float64, shape (n,)); missing values are marginalised.
+
+        ``dtype="float32"`` (the default path, ``method="scaled"``) or ``"float64"``
+        (``method="log"``); see "Precision" in the module docstring.
+        """
+        method = self._check_method(method, dtype)
         Xf = self.check_data(X)
         return self._root_values(Xf, False, method)
 
-    def node_log_values(self, X: Any, nodes: Any, method: str = "scaled") -> np.ndarray:
+    def node_log_values(self, X: Any, nodes: Any, method: str = "scaled",
+                        dtype: str | None = None) -> np.ndarray:
         """(n, len(nodes)) log values of the given compiled node indices, one upward pass.
 
         ``nodes``: compiled node indices (e.g. from :meth:`index_of`, or the root's
         children ``child_idx[child_ptr[root_index]:child_ptr[root_index + 1]]``).
         Missing values are marginalised as in :meth:`log_likelihood`.
         """
-        self._check_method(method)
+        method = self._check_method(method, dtype)
         idx = np.asarray(nodes)
         if idx.ndim != 1 or (idx.size and idx.dtype.kind not in "iu"):
             raise ValueError(f"nodes: expected a 1-D sequence of node indices, got {nodes!r}")
@@ -821,12 +853,14 @@ class CompiledSPN:
              self._log_ws(T, B), out)
         return out
 
-    def log_max_product(self, X: Any, method: str = "scaled") -> np.ndarray:
+    def log_max_product(self, X: Any, method: str = "scaled",
+                        dtype: str | None = None) -> np.ndarray:
         """log value of the max-product network (sums -> weighted maxima) per row."""
-        self._check_method(method)
+        method = self._check_method(method, dtype)
         return self._root_values(self.check_data(X), True, method)
 
-    def mpe(self, X: Any, upward: str = "max", method: str = "scaled"):
+    def mpe(self, X: Any, upward: str = "max", method: str = "scaled",
+            dtype: str | None = None):
         """Most probable completion of the missing entries of each row.
 
         ``upward="max"``: max-product upward pass (the classic MPE approximation;
@@ -838,7 +872,7 @@ class CompiledSPN:
         """
         if upward not in ("max", "sum"):
             raise ValueError(f"upward: expected 'max' or 'sum', got {upward!r}")
-        self._check_method(method)
+        method = self._check_method(method, dtype)
         Xf = self.check_data(X)
         out, leaf_of, val, _ = self._mpe_pass(Xf, upward == "max", True, False, method)
         self._fill_generic(Xf, out, leaf_of, "mode")

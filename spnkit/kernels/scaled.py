@@ -13,7 +13,10 @@ Every node value is ``m[node, b] * 2**s[group(node), b]``: ``m`` is a float32 in
   exponent bits, so no exp per edge), then the group is renormalised by the power of
   two just above its per-sample maximum (exponent bits again: no log, exact).
 
-A sum edge costs one fused multiply-add over a contiguous batch row. Sums whose
+A sum edge costs one fused multiply-add over a contiguous batch row. Node values
+are stored in float32; sum weights and the accumulation of every sum are float64
+(so a sum over 200k children or a fully missing row, whose sums are exactly 1, lose
+nothing to the accumulation; see "Precision" in :mod:`spnkit.compiled`). Sums whose
 members share one child list (dense blocks, as the DGSM generator makes) load each
 child row once for all members. Products whose parents are all sums are never
 stored: the sums compute them on the fly from their children's rows (in cache),
@@ -182,8 +185,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                     for k in range(K):
                         wk = e0 + k * C
                         if rec:
-                            acc = np.float32(0.0)
-                            best = np.float32(-1.0)
+                            acc = 0.0
+                            best = -1.0
                             bj = 0
                             for j in range(C):
                                 x = prow[j]
@@ -198,11 +201,11 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     bj = j
                             AI[k, 0] = bj
                         elif maxmode:
-                            acc = np.float32(0.0)
+                            acc = 0.0
                             for j in range(C):
                                 acc = max(acc, wlin[wk + j] * prow[j])
                         else:
-                            acc = np.float32(0.0)
+                            acc = 0.0
                             for j in range(C):
                                 acc += wlin[wk + j] * prow[j]
                         A0[k, 0] = acc
@@ -359,7 +362,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     else:
                                         for b in range(nb):
                                             A0[k, b] += w * xr[b]
-                                    wc = w if weighted else np.float32(1.0)
+                                    wc = w if weighted else 1.0
                                     for b in range(nb):
                                         cr = wc * xr[b]
                                         better = cr > A1[k, b]
