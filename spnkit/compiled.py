@@ -299,11 +299,45 @@ class CompiledSPN:
         for v, k in vstates.items():
             self.num_states[v] = k
         self.report = report
+        self._build_state_tables()
         #: free-form JSON-able metadata saved with the model (e.g. class names)
         self.metadata: dict[str, Any] = {}
         self._tls = threading.local()
         self._set_sum_weights(sum_weights)
         self.depth = self._compute_depth()
+
+    def _build_state_tables(self) -> None:
+        """Linear state tables of the table leaves (``Leaf.state_table``), new arrays.
+
+        ``_ltab[col, state]``, ``_ltab_max[col]`` (max over states) and ``_gtab[g]``
+        (leaf group ``g`` is all table leaves: evaluated in the kernel, no log_prob).
+        """
+        width = max([int(k) for k in self.num_states] + [1])
+        ltab = np.zeros((max(self._num_generic, 1), width), dtype=np.float64)
+        is_tab = np.zeros(max(self._num_generic, 1), dtype=bool)
+        for tb in self._tables:
+            if tb.cls.value_type != "categorical":
+                continue
+            t = tb.cls.state_table(tb.params)
+            if t is None:
+                continue
+            t = np.asarray(t, dtype=np.float64)
+            k = min(t.shape[1], width)
+            ltab[tb.col0:tb.col0 + tb.size, :k] = t[:, :k]
+            is_tab[tb.col0:tb.col0 + tb.size] = True
+        gtab = np.zeros(self.num_groups, dtype=np.int8)
+        for g in np.flatnonzero(self.group_kind == 1):
+            n0, n1 = int(self.group_ptr[g]), int(self.group_ptr[g + 1])
+            gtab[g] = bool(np.all(is_tab[self.leaf_col[n0:n1]]))
+        skip = set()
+        for tb in self._tables:
+            cols = np.arange(tb.col0, tb.col0 + tb.size)
+            grp = self.node_grp[tb.nodes]
+            if is_tab[cols].all() and np.all(gtab[grp] == 1):
+                skip.add(tb.cls.kind)
+        self._ltab, self._ltab_max, self._gtab = ltab, ltab.max(axis=1), gtab
+        #: leaf kinds the scaled kernels evaluate themselves (no log_prob needed)
+        self._lp_skip = frozenset(skip)
 
     def _dense_groups(self) -> tuple[np.ndarray, int]:
         """Flag sum groups whose members all share one child list (matrix blocks)."""
@@ -464,6 +498,7 @@ class CompiledSPN:
                 for j in range(tb.size):
                     tb.cls.unpack(new, j, int(tb.vars[j]), tb.names[j]).check_params()
                 tb.params = new
+                self._build_state_tables()
                 return
         raise ValueError(
             f"set_leaf_params: network has no leaves of type {kind!r} "
@@ -478,6 +513,7 @@ class CompiledSPN:
         new.metadata = dict(self.metadata)
         new._tls = threading.local()
         new._set_sum_weights(self._weights.copy())
+        new._build_state_tables()
         return new
 
     def to_ir(self) -> Node:
@@ -570,11 +606,17 @@ class CompiledSPN:
         return Xf
 
     # ------------------------------------------------------------------ internals
-    def _leaf_lp(self, Xf: np.ndarray, maxmode: bool) -> np.ndarray:
-        """(n, num_generic_leaves) log values of the non-indicator leaves."""
+    def _leaf_lp(self, Xf: np.ndarray, maxmode: bool, scaled: bool = False) -> np.ndarray:
+        """(n, num_generic_leaves) log values of the non-indicator leaves.
+
+        ``scaled=True``: for the scaled kernels, which evaluate table leaves
+        themselves (their columns are left at 0).
+        """
         n = Xf.shape[0]
         LP = np.zeros((n, max(self._num_generic, 1)), dtype=np.float64)
         for tb in self._tables:
+            if scaled and tb.cls.kind in self._lp_skip:
+                continue
             vals = Xf[:, tb.vars]
             lp = np.asarray(tb.cls.log_prob(vals, tb.params), dtype=np.float64)
             if lp.shape != vals.shape:
@@ -662,7 +704,7 @@ class CompiledSPN:
         out = np.empty(n, dtype=np.float64)
         for s in range(0, n, ROWS_PER_CALL):
             Xc = Xf[s:s + ROWS_PER_CALL]
-            LP = self._leaf_lp(Xc, maxmode)
+            LP = self._leaf_lp(Xc, maxmode, scaled=method == "scaled")
             o = out[s:s + Xc.shape[0]]
             if method == "scaled":
                 T, B = self._threads_and_chunk(Xc.shape[0], SCALED_CHUNK)
@@ -671,12 +713,14 @@ class CompiledSPN:
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
                                  self._gin, self._bend, self.child_ptr, self.child_idx,
                                  self._wlin, self._egrp, self._mrow, self._erow, self.leaf_var,
-                                 self.leaf_state, self.leaf_col, self._sum_pos, self.node_grp,
+                                 self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
+                                 self._ltab, self._ltab_max, self.node_grp,
                                  maxmode, *self._scaled_ws(T, B),
                                  o, flag)
                 redo = np.flatnonzero(flag)
                 if redo.size:
-                    o[redo] = self._log_root(Xc[redo], LP[redo], maxmode)
+                    Xr = Xc[redo]
+                    o[redo] = self._log_root(Xr, self._leaf_lp(Xr, maxmode), maxmode)
             else:
                 o[:] = self._log_root(Xc, LP, maxmode)
         return out
@@ -699,8 +743,9 @@ class CompiledSPN:
         ``counts`` is None unless ``do_counts`` (saves zeroing one float per edge).
         """
         n = Xf.shape[0]
+        scaled = method == "scaled"
         if n <= ROWS_PER_CALL:
-            LP = self._leaf_lp(Xf, maxmode)
+            LP = self._leaf_lp(Xf, maxmode, scaled)
             return self._mpe_call(Xf, LP, maxmode, weighted, do_counts,
                                   0 if method == "scaled" else 1)
         out = Xf.copy()
@@ -710,7 +755,7 @@ class CompiledSPN:
         for s in range(0, n, ROWS_PER_CALL):
             sl = slice(s, min(n, s + ROWS_PER_CALL))
             Xc = Xf[sl]
-            LP = self._leaf_lp(Xc, maxmode)
+            LP = self._leaf_lp(Xc, maxmode, scaled)
             o, lo, v, c = self._mpe_call(Xc, LP, maxmode, weighted, do_counts,
                                          0 if method == "scaled" else 1)
             out[sl], leaf_of[sl], val[sl] = o, lo, v
@@ -740,15 +785,16 @@ class CompiledSPN:
         kern = self._kernel(mpe_kernel, mpe_kernel_serial, T)
         kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
-                   self.leaf_state, self.leaf_col, self._sum_pos, self._sedge, self.group_kind,
+                   self.leaf_state, self.leaf_col, self._sum_pos, self._gtab, self._ltab,
+                   self._ltab_max, self._sedge, self.group_kind,
                    self.group_ptr, self._gin_ptr, self._gin, self._bend, self._egrp,
                    self._mrow, self._erow, self.node_grp, V, *ws,
                    arg, stack, out, leaf_of, val, flag, counts)
         counts = counts.sum(axis=0)[: self._weights.size] if do_counts else None
         redo = np.flatnonzero(flag)
         if redo.size:
-            o2, lo2, v2, c2 = self._mpe_call(np.ascontiguousarray(Xc[redo]),
-                                             np.ascontiguousarray(LP[redo]), maxmode, weighted,
+            Xr = np.ascontiguousarray(Xc[redo])
+            o2, lo2, v2, c2 = self._mpe_call(Xr, self._leaf_lp(Xr, maxmode), maxmode, weighted,
                                              do_counts, 1)
             out[redo], leaf_of[redo], val[redo] = o2, lo2, v2
             if do_counts:
@@ -824,7 +870,7 @@ class CompiledSPN:
             return out
         for s in range(0, n, ROWS_PER_CALL):
             Xc = Xf[s:s + ROWS_PER_CALL]
-            LP = self._leaf_lp(Xc, False)
+            LP = self._leaf_lp(Xc, False, scaled=method == "scaled")
             o = np.empty((Xc.shape[0], idx.size), dtype=np.float64)
             if method == "scaled":
                 T, B = self._threads_and_chunk(Xc.shape[0], SCALED_CHUNK)
@@ -833,10 +879,12 @@ class CompiledSPN:
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin,
                      self._bend, self.child_ptr, self.child_idx, self._wlin, self._egrp,
                      self._mrow, self._erow, self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos,
+                     self._gtab, self._ltab, self._ltab_max,
                      self.node_grp, idx, *self._scaled_ws(T, B), o, flag)
                 redo = np.flatnonzero(flag)
                 if redo.size:
-                    o[redo] = self._log_nodes(Xc[redo], LP[redo], idx)
+                    Xr = Xc[redo]
+                    o[redo] = self._log_nodes(Xr, self._leaf_lp(Xr, False), idx)
             else:
                 o = self._log_nodes(Xc, LP, idx)
             out[s:s + Xc.shape[0]] = o

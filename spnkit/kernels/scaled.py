@@ -54,9 +54,13 @@ LN2 = math.log(2.0)
 
 @njit_serial
 def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp,
-                    mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, rec, weighted,
-                    M, SC, FAC, XT, W32, W64, WI, A, AI, arg):
+                    mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
+                    maxmode, rec, weighted, M, SC, FAC, XT, W32, W64, WI, A, AI, arg):
     """Upward pass of rows r0..r0+nb: fills ``M``, ``SC``, flags in ``WI[1]`` (and ``arg``).
+
+    Leaf groups with ``gtab[g]`` (table leaves, e.g. ``Categorical``) read
+    ``ltab[col, state]`` (linear; ``ltab_max[col]`` for a missing value in max mode,
+    else 1) instead of ``LP``; the others take ``exp(LP)`` scaled per row.
 
     Workspace rows: W32 = (acc, best, gmax, product scratch of length >= max(nb, max fan-in)); W64[0] = s*;
     WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
@@ -92,6 +96,23 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                 for b in range(nb):
                     x = XT[var, b]
                     M[rn, b] = np.float32(1.0) if (x < 0.0 or x == st) else np.float32(0.0)
+        elif gk == 1 and gtab[g]:
+            for b in range(nb):
+                SC[g, b] = 0
+                gmax[b] = 0.0
+            var = leaf_var[n0]
+            for n in range(n0, n1):
+                col = leaf_col[n]
+                rn = mrow[n]
+                miss = ltab_max[col] if maxmode else 1.0
+                for b in range(nb):
+                    x = XT[var, b]
+                    p = miss if x < 0.0 else ltab[col, np.int64(x)]
+                    M[rn, b] = p
+                    gmax[b] = max(gmax[b], M[rn, b])
+            for b in range(nb):
+                if ((gbits[b] >> 23) & 0xFF) < FLAG_EXPONENT:
+                    flag[b] = 1
         elif gk == 1:
             for b in range(nb):
                 s = -np.inf
@@ -416,7 +437,8 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
 
 
 def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow, erow,
-                     leaf_var, leaf_state, leaf_col, sum_pos, node_grp, maxmode, WS_M, WS_SC,
+                     leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
+                     maxmode, WS_M, WS_SC,
                      WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_AI, out, out_flag):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
     n = X.shape[0]
@@ -430,8 +452,8 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin
             r0 = ci * B
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
-                            egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, maxmode, False,
-                            True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
+                            egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
+                            ltab_max, maxmode, False, True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
                             WS_WI[t], WS_A[t], WS_AI[t], dummy)
             root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
 

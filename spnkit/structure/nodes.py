@@ -123,6 +123,11 @@ class Leaf(Node):
     - ``suff_stats(values, resp, params) -> dict[str, np.ndarray]`` (optional, for
       EM): responsibility-weighted sufficient statistics summed over the batch
       (``resp[:, j]`` is P(leaf j used | x) or 0/1 for hard EM; missing values excluded).
+    - ``state_table(params) -> (m, K) | None`` (optional, categorical leaves): the
+      linear probability of every state (0 beyond a leaf's states). A leaf type that
+      gives it is evaluated inside the compiled kernels by table look-up (the fast
+      path of indicators: no ``log_prob`` call, no ``exp``); ``None`` (the default)
+      means ``log_prob`` is called once per batch.
     """
 
     __slots__ = ("var",)
@@ -176,6 +181,10 @@ class Leaf(Node):
         values: np.ndarray, resp: np.ndarray, params: dict[str, np.ndarray]
     ) -> dict[str, np.ndarray]:
         return {}
+
+    @staticmethod
+    def state_table(params: dict[str, np.ndarray]) -> np.ndarray | None:
+        return None
 
 
 def _categorical_index(values: np.ndarray, k: np.ndarray | int) -> tuple[np.ndarray, np.ndarray]:
@@ -312,12 +321,23 @@ class Categorical(Leaf):
     @staticmethod
     def log_prob(values, params):
         probs = params["probs"]
-        idx, inr = _categorical_index(values, params["num_states"][None, :])
-        cols = np.arange(probs.shape[0])[None, :]
+        m, k = probs.shape
+        # log table with two extra columns: "missing" (log 1) and "out of range" (log 0)
         with np.errstate(divide="ignore"):
-            lp = np.log(probs[cols, idx])
-        obs = ~(np.isnan(values) | (values < 0))
-        return np.where(obs, np.where(inr, lp, -np.inf), 0.0)
+            lt = np.concatenate([np.log(probs), np.zeros((m, 1)), np.full((m, 1), -np.inf)],
+                                axis=1)
+        for j, kj in enumerate(params["num_states"]):
+            lt[j, kj:k] = -np.inf
+        v = np.nan_to_num(values, nan=-1.0)
+        idx = np.where(v < 0, k, np.where(v < k, v, k + 1)).astype(np.intp)
+        return lt.ravel()[idx + (np.arange(m) * (k + 2))[None, :]]
+
+    @staticmethod
+    def state_table(params):
+        probs = np.array(params["probs"], dtype=np.float64)
+        for j, kj in enumerate(params["num_states"]):
+            probs[j, kj:] = 0.0
+        return probs
 
     @staticmethod
     def max_log_prob(params):
@@ -389,6 +409,11 @@ class Bernoulli(Leaf):
     def max_log_prob(params):
         p = params["p"]
         return np.log(np.maximum(p, 1 - p))
+
+    @staticmethod
+    def state_table(params):
+        p = np.asarray(params["p"], dtype=np.float64)
+        return np.stack([1.0 - p, p], axis=1)
 
     @staticmethod
     def mode(params):
