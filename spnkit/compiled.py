@@ -970,7 +970,7 @@ class CompiledSPN:
             kern = self._kernel(sample_kernel, sample_kernel_serial, T)
             kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                           self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
-                          self._sum_pos, (seed + s * 0x9E3779B1) % (2**63),
+                          self._sum_pos, seed, s,
                           self._log_ws(T, B), stack, o, lo, lc)
             out[sl], leaf_of[sl], ll[sl] = o, lo, lc
         bad = np.flatnonzero(~np.isfinite(ll))

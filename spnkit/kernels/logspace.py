@@ -225,14 +225,15 @@ def _uniform(seed, row, node):
 
 
 def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
-                  seed, WS_V, WS_stack, out, leaf_of, ll):
+                  seed, row0, WS_V, WS_stack, out, leaf_of, ll):
     """Ancestral sampling from P(missing | observed) for every row of ``X``.
 
     Upward sum pass with the evidence, then top-down: a sum picks child c with
     probability w_c S_c / S_sum (exact posterior), a product visits all children.
     Missing indicator variables get the reached indicator's state; for generic
     leaves ``leaf_of[row, var]`` receives the reached leaf's column (drawn later by
-    the leaf type's vectorised ``sample``).
+    the leaf type's vectorised ``sample``). Draws depend on (seed, ``row0`` + row,
+    node) only, so splitting a batch into calls does not change them.
     """
     n = X.shape[0]
     T = WS_V.shape[0]
@@ -263,7 +264,7 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
                     if k == 2:
                         e0 = ptr[m]
                         e1 = ptr[m + 1]
-                        u = _uniform(seed, row, m)
+                        u = _uniform(seed, row0 + row, m)
                         vm = V[m, b]
                         acc = 0.0
                         pick = -1

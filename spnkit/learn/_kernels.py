@@ -28,6 +28,7 @@ import weakref
 import numpy as np
 from numba import prange
 
+from .. import compiled as _compiled
 from .._numba_config import njit_parallel, njit_serial, num_threads
 
 CHUNK = 64
@@ -419,9 +420,6 @@ def hard_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl,
                         resp[r0 + b, leaf_col[nd]] = 1.0
 
 
-ROWS_PER_CALL = 8192
-
-
 _DENSE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -481,13 +479,13 @@ def expected_counts(net, Xf: np.ndarray, want_resp: bool = False):
     WS_F = np.empty((T, N, CHUNK), dtype=VALUE_DTYPE)
     WS_SC = np.empty((T, G, CHUNK))
     WS_FAC = np.empty((T, G, CHUNK), dtype=VALUE_DTYPE)
-    for s in range(0, n, ROWS_PER_CALL):
-        Xc = np.ascontiguousarray(Xf[s:s + ROWS_PER_CALL])
+    for s in range(0, n, _compiled.ROWS_PER_CALL):
+        Xc = np.ascontiguousarray(Xf[s:s + _compiled.ROWS_PER_CALL])
         LP = np.ascontiguousarray(net._leaf_lp(Xc, False))
-        r = resp[s:s + ROWS_PER_CALL] if want_resp else resp
+        r = resp[s:s + _compiled.ROWS_PER_CALL] if want_resp else resp
         flow_counts_kernel(Xc, LP, CHUNK, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, sedge,
                            lvar, lstate, lcol, spos, ngrp, dense, kmax, want_resp, WS_M, WS_F, WS_SC,
-                           WS_FAC, counts, ll[s:s + ROWS_PER_CALL], r)
+                           WS_FAC, counts, ll[s:s + _compiled.ROWS_PER_CALL], r)
     counts = counts.sum(axis=0)[:E]
     bad = np.flatnonzero(~np.isfinite(ll))
     if bad.size and hasattr(net, "expected_counts"):
@@ -519,15 +517,15 @@ def hard_counts(net, Xf: np.ndarray, upward: str = "sum", weighted: bool = True,
     WS_ARG = np.zeros((T, max(net.num_sums, 1), CHUNK), dtype=np.int32)
     WS_STACK = np.empty((T, N + 1), dtype=np.int64)
     kind = net.kind
-    for s in range(0, n, ROWS_PER_CALL):
-        Xc = np.ascontiguousarray(Xf[s:s + ROWS_PER_CALL])
+    for s in range(0, n, _compiled.ROWS_PER_CALL):
+        Xc = np.ascontiguousarray(Xf[s:s + _compiled.ROWS_PER_CALL])
         LP = np.ascontiguousarray(net._leaf_lp(Xc, maxmode))
-        r = resp[s:s + ROWS_PER_CALL] if want_resp else resp
+        r = resp[s:s + _compiled.ROWS_PER_CALL] if want_resp else resp
         hard_counts_kernel(Xc, LP, CHUNK, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl, egrp,
                            sedge, lvar, lstate, lcol, spos, ngrp, dense, kmax, maxmode,
                            bool(weighted),
                            want_resp, WS_M, WS_SC, WS_FAC, WS_ARG, WS_STACK, counts,
-                           val[s:s + ROWS_PER_CALL], r)
+                           val[s:s + _compiled.ROWS_PER_CALL], r)
     counts = counts.sum(axis=0)[:E]
     bad = np.flatnonzero(~np.isfinite(val))
     if bad.size and hasattr(net, "mpe_counts"):
