@@ -68,6 +68,7 @@ from .kernels.nodes import (
 )
 from .kernels.scaled import scaled_ll_kernel, scaled_ll_kernel_serial
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
+from .layout import Layout
 from .structure.validity import ValidityReport, validate
 
 __all__ = ["CompiledSPN", "compile"]
@@ -299,6 +300,18 @@ class CompiledSPN:
         for v, k in vstates.items():
             self.num_states[v] = k
         self.report = report
+        self.layout = Layout(
+            kind=kind, child_ptr=ptr, child_idx=child_idx, leaf_var=leaf_var,
+            leaf_state=leaf_state, indicator_states=ind_states, leaf_col=self.leaf_col,
+            num_generic=self._num_generic, node_grp=node_grp, group_kind=gkinds,
+            group_ptr=self.group_ptr, group_in_ptr=gin_ptr, group_in=self._gin,
+            edge_group=self._egrp, sum_nodes=self.sum_nodes, sum_pos=sum_pos,
+            sum_edge_pos=self.sum_edge_pos, sum_edge_ptr=sptr, sum_edge_of=sedge,
+            dense_groups=self._gdense, max_dense=int(max([1] + [
+                int(self.group_ptr[g + 1] - self.group_ptr[g])
+                for g in np.flatnonzero(self._gdense)])),
+            block_end=self._bend, max_block=self._dense_k, max_fanin=self._max_fanin,
+            buffer_row=mrow, edge_row=self._erow, num_rows=self._num_rows)
         self._build_state_tables()
         #: free-form JSON-able metadata saved with the model (e.g. class names)
         self.metadata: dict[str, Any] = {}
@@ -606,6 +619,13 @@ class CompiledSPN:
         return Xf
 
     # ------------------------------------------------------------------ internals
+    def leaf_log_values(self, X: np.ndarray, maxmode: bool = False) -> np.ndarray:
+        """(n, layout.num_generic) log values of the non-indicator leaves for checked
+        data ``X`` (from :meth:`check_data`); column = ``layout.leaf_col[node]``.
+        ``maxmode``: a missing value gives the leaf's maximum (max-product) instead of 0.
+        """
+        return self._leaf_lp(np.ascontiguousarray(X, dtype=np.float64), maxmode)
+
     def _leaf_lp(self, Xf: np.ndarray, maxmode: bool, scaled: bool = False) -> np.ndarray:
         """(n, num_generic_leaves) log values of the non-indicator leaves.
 

@@ -23,7 +23,6 @@ marks the reached leaves.
 from __future__ import annotations
 
 import math
-import weakref
 
 import numpy as np
 from numba import prange
@@ -420,46 +419,19 @@ def hard_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl,
                         resp[r0 + b, leaf_col[nd]] = 1.0
 
 
-_DENSE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _dense_flags(net) -> tuple[np.ndarray, int]:
-    """Per group: 1 if all its sums share one child list (cached per network)."""
-    hit = _DENSE.get(net)
-    if hit is not None and hit[0].shape[0] == net.group_kind.shape[0]:
-        return hit
-    G = net.group_kind.shape[0]
-    dense = np.zeros(G, dtype=np.int8)
-    kmax = 1
-    ptr, ch, gp = net.child_ptr, net.child_idx, net.group_ptr
-    for g in np.flatnonzero(net.group_kind == 2):
-        n0, n1 = int(gp[g]), int(gp[g + 1])
-        deg = ptr[n0 + 1] - ptr[n0]
-        if n1 - n0 < 2 or np.any(np.diff(ptr[n0:n1 + 1]) != deg):
-            continue
-        blk = ch[ptr[n0]:ptr[n1]].reshape(n1 - n0, deg)
-        if np.all(blk == blk[0]):
-            dense[g] = 1
-            kmax = max(kmax, n1 - n0)
-    _DENSE[net] = (dense, kmax)
-    return dense, kmax
-
-
 def _layout(net):
-    """The compiled arrays the kernels need (private attributes of ``CompiledSPN``)."""
-    wl = np.ones(net.child_idx.shape[0], dtype=VALUE_DTYPE)
-    wl[net.sum_edge_pos] = net.weights
-    dense, kmax = _dense_flags(net)
-    return (net.group_kind, net.group_ptr, net._gin_ptr, net._gin, net.child_ptr,
-            net.child_idx, wl, net._egrp, net._sedge, net.leaf_var, net.leaf_state,
-            net.leaf_col, net._sum_pos, net.node_grp, dense, kmax)
+    """The kernels' arguments, from the network's public layout and weights."""
+    L = net.layout
+    wl = np.ones(L.child_idx.shape[0], dtype=VALUE_DTYPE)
+    wl[L.sum_edge_pos] = net.weights
+    return (L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in, L.child_ptr,
+            L.child_idx, wl, L.edge_group, L.sum_edge_of, L.leaf_var, L.leaf_state,
+            L.leaf_col, L.sum_pos, L.node_grp, L.dense_groups, L.max_dense)
 
 
 def supported(net) -> bool:
     """Whether ``net`` exposes the scale-group layout these kernels run on."""
-    return all(hasattr(net, a) for a in ("group_kind", "group_ptr", "_gin_ptr", "_gin",
-                                         "_egrp", "_sedge", "_sum_pos", "node_grp",
-                                         "sum_edge_pos", "_leaf_lp", "leaf_col"))
+    return hasattr(net, "layout") and hasattr(net, "leaf_log_values")
 
 
 def expected_counts(net, Xf: np.ndarray, want_resp: bool = False):
@@ -473,7 +445,7 @@ def expected_counts(net, Xf: np.ndarray, want_resp: bool = False):
     T = max(1, min(num_threads(), (n + CHUNK - 1) // CHUNK))
     counts = np.zeros((T, max(E, 1)))
     ll = np.empty(n)
-    ng = max(net._num_generic, 1)
+    ng = max(net.layout.num_generic, 1)
     resp = np.zeros((n, ng)) if want_resp else np.zeros((1, 1))
     WS_M = np.empty((T, N, CHUNK), dtype=VALUE_DTYPE)
     WS_F = np.empty((T, N, CHUNK), dtype=VALUE_DTYPE)
@@ -481,7 +453,7 @@ def expected_counts(net, Xf: np.ndarray, want_resp: bool = False):
     WS_FAC = np.empty((T, G, CHUNK), dtype=VALUE_DTYPE)
     for s in range(0, n, _compiled.ROWS_PER_CALL):
         Xc = np.ascontiguousarray(Xf[s:s + _compiled.ROWS_PER_CALL])
-        LP = np.ascontiguousarray(net._leaf_lp(Xc, False))
+        LP = np.ascontiguousarray(net.leaf_log_values(Xc, False))
         r = resp[s:s + _compiled.ROWS_PER_CALL] if want_resp else resp
         flow_counts_kernel(Xc, LP, CHUNK, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, sedge,
                            lvar, lstate, lcol, spos, ngrp, dense, kmax, want_resp, WS_M, WS_F, WS_SC,
@@ -509,7 +481,7 @@ def hard_counts(net, Xf: np.ndarray, upward: str = "sum", weighted: bool = True,
     T = max(1, min(num_threads(), (n + CHUNK - 1) // CHUNK))
     counts = np.zeros((T, max(E, 1)))
     val = np.empty(n)
-    ng = max(net._num_generic, 1)
+    ng = max(net.layout.num_generic, 1)
     resp = np.zeros((n, ng)) if want_resp else np.zeros((1, 1))
     WS_M = np.empty((T, N, CHUNK), dtype=VALUE_DTYPE)
     WS_SC = np.empty((T, G, CHUNK))
@@ -519,7 +491,7 @@ def hard_counts(net, Xf: np.ndarray, upward: str = "sum", weighted: bool = True,
     kind = net.kind
     for s in range(0, n, _compiled.ROWS_PER_CALL):
         Xc = np.ascontiguousarray(Xf[s:s + _compiled.ROWS_PER_CALL])
-        LP = np.ascontiguousarray(net._leaf_lp(Xc, maxmode))
+        LP = np.ascontiguousarray(net.leaf_log_values(Xc, maxmode))
         r = resp[s:s + _compiled.ROWS_PER_CALL] if want_resp else resp
         hard_counts_kernel(Xc, LP, CHUNK, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl, egrp,
                            sedge, lvar, lstate, lcol, spos, ngrp, dense, kmax, maxmode,
