@@ -5,13 +5,14 @@ from __future__ import annotations
 import inspect
 import zlib
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigError, PluginError
+from ..limits import Limits, get_limits, refuse
 from ..generators.common import BuildContext, InputGroup, make_sum
 from ..structure.nodes import Indicator, Node, Product, Sum, topological_order
 from .spec import NetworkSpec
@@ -142,9 +143,63 @@ def _check_parts(parts: Any, n: int, path: str, entry: Any) -> list[list[int]]:
     return out
 
 
-def build_network(spec: NetworkSpec, seed: int | None = None, registry: Any = None
-                  ) -> BuiltNetwork:
-    """Build ``spec`` into nodes. The same spec and seed give the same network."""
+class _Budget:
+    """Running node / edge / weight counts of a build, checked against the size limits.
+
+    Generators with an ``estimate_size(input_sizes, options)`` attribute are checked
+    before they build; the others after each block (bounding growth per block).
+    """
+
+    _LIMIT = {"nodes": "max_nodes", "edges": "max_edges", "weights": "max_params"}
+
+    def __init__(self, limits: Limits) -> None:
+        self.limits = limits
+        self.seen: set[int] = set()
+        self.counts = {"nodes": 0, "edges": 0, "weights": 0}
+
+    def check(self, extra: dict[str, int], path: str, what: str) -> None:
+        for key, limit in self._LIMIT.items():
+            total = self.counts[key] + int(extra.get(key, 0))
+            if total > getattr(self.limits, limit):
+                noun = "parameters (sum weights)" if key == "weights" else key
+                raise ConfigError(f"{path}: " + refuse(
+                    what + " the network would have {n} " + noun, total, limit, self.limits,
+                    config=True))
+
+    def add(self, nodes: Sequence[Node]) -> None:
+        """Count the nodes reachable from ``nodes`` not counted yet."""
+        stack = list(nodes)
+        c = self.counts
+        while stack:
+            n = stack.pop()
+            if id(n) in self.seen:
+                continue
+            self.seen.add(id(n))
+            ch = getattr(n, "children", ())
+            c["nodes"] += 1
+            c["edges"] += len(ch)
+            if n.kind == "sum":
+                c["weights"] += len(ch)
+            stack.extend(ch)
+
+
+def _leaf_budget(spec: NetworkSpec, registry: Any, budget: _Budget, seed: int) -> None:
+    """Refuse before making leaves when the declared variables need too many."""
+    total = 0
+    for vs in spec.variables:
+        lk = registry.lookup("leaf_kinds", vs.leaf, f"{vs.path}.leaf")
+        per_var = len(lk.inputs(0, vs.options, _rng(seed, "probe", vs.name)))
+        total += per_var * vs.count
+    budget.check({"nodes": total}, "variables", "with its leaves alone")
+
+
+def build_network(spec: NetworkSpec, seed: int | None = None, registry: Any = None,
+                  limits: Mapping[str, int] | None = None) -> BuiltNetwork:
+    """Build ``spec`` into nodes. The same spec and seed give the same network.
+
+    The network size is checked against the size limits (:mod:`spnkit.limits`, the
+    config's ``limits`` table, then ``limits``) before each block is built.
+    """
     if registry is None:
         registry = spec.registry
     if registry is None:
@@ -155,6 +210,12 @@ def build_network(spec: NetworkSpec, seed: int | None = None, registry: Any = No
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"seed: expected an integer >= 0, got {seed!r}")
     seed = int(seed)
+    try:
+        lim = get_limits().replace(spec.limits).replace(limits)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    budget = _Budget(lim)
+    _leaf_budget(spec, registry, budget, seed)
 
     # Variables and their leaf input groups.
     variables: list[Variable] = []
@@ -177,6 +238,7 @@ def build_network(spec: NetworkSpec, seed: int | None = None, registry: Any = No
                 raise PluginError(f'{vs.path}: leaf kind "{lk.name}" (plugin {lk.plugin}) '
                                   f"made bad inputs for variable {v}: {exc}") from None
         group_inputs[vs.name] = ins
+        budget.add([n for g in ins for n in g])
     root_spec = spec.root
     class_var = None
     n_classes = len(root_spec.classes) if root_spec.kind == "class_sum" else 0
@@ -200,6 +262,7 @@ def build_network(spec: NetworkSpec, seed: int | None = None, registry: Any = No
                                          f"{bs.partition.path}.kind")
         context = BuildContext(registry, bs.generator.path, name_to_var)
         wants_ctx = _wants_context(gen.generate)
+        estimate = getattr(gen.generate, "estimate_size", None)
         class_keys: Sequence[int | None] = range(n_classes) if bs.per_class else (None,)
         result: dict[int | None, tuple[tuple[Node, ...], ...]] = {}
         for ck in class_keys:
@@ -219,6 +282,15 @@ def build_network(spec: NetworkSpec, seed: int | None = None, registry: Any = No
             else:
                 parts = [list(range(len(inputs)))]
             outs = []
+            if estimate is not None:
+                est = {"nodes": 0, "edges": 0, "weights": 0}
+                for part in parts:
+                    one = estimate([len(inputs[k]) for k in part], bs.generator.options)
+                    for key in est:
+                        est[key] += one.get(key, 0)
+                left = len(class_keys) - (0 if ck is None else ck)
+                budget.check({k: v * left for k, v in est.items()}, bs.generator.path,
+                             f"with block {bs.name!r} (generator {gen.name!r})")
             for part in parts:
                 sub = [inputs[k] for k in part]
                 kwargs = {"context": context} if wants_ctx else {}
@@ -229,6 +301,8 @@ def build_network(spec: NetworkSpec, seed: int | None = None, registry: Any = No
                 except ValueError as exc:
                     raise ConfigError(f"{bs.generator.path}: {exc}") from None
                 outs.append(_check_outputs(nodes, sub, bs, gen))
+                budget.add(outs[-1])
+            budget.check({}, bs.generator.path, f"with block {bs.name!r} (generator {gen.name!r})")
             result[ck] = tuple(outs)
         blocks[bs.name] = BlockOutputs(bs.name, bs.per_class, result)
 

@@ -141,10 +141,12 @@ def load_config(source: str | os.PathLike | Mapping[str, Any] | NetworkSpec,
 
 
 def build(source: str | os.PathLike | Mapping[str, Any] | NetworkSpec, seed: int | None = 0,
-          overrides: Mapping[str, Any] | None = None, registry: Any = None):
+          overrides: Mapping[str, Any] | None = None, registry: Any = None,
+          limits: Mapping[str, int] | None = None):
     """Load, check and build a config in one call; returns a :class:`BuiltNetwork`.
 
-    ``seed=None`` uses the config's own ``seed`` key.
+    ``seed=None`` uses the config's own ``seed`` key. ``limits`` raises the size
+    limits (``{"max_nodes": ...}``, see :mod:`spnkit.limits`) for this build.
     """
     spec = load_config(source, overrides=overrides, registry=registry)
-    return spec.build(seed=seed, registry=registry)
+    return spec.build(seed=seed, registry=registry, limits=limits)

@@ -8,11 +8,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
+from ..limits import Limits, get_limits, refuse
 from .schema import Bool, Choice, Int, Str, check_options, fmt_value, join_path
 
 __all__ = ["BlockSpec", "KindSpec", "NetworkSpec", "RootSpec", "VariableSpec", "check_config"]
 
-TOP_KEYS = ("name", "description", "seed", "variables", "blocks", "root")
+TOP_KEYS = ("name", "description", "seed", "limits", "variables", "blocks", "root")
 BLOCK_KEYS = ("name", "over", "partition", "generator", "per_class")
 ROOT_KINDS = ("output", "sum", "product", "class_sum")
 
@@ -78,12 +79,18 @@ class NetworkSpec:
     root: RootSpec
     raw: dict[str, Any] = field(repr=False)
     registry: Any = field(default=None, repr=False, compare=False)
+    #: the config's ``limits`` table (size limits raised for this network, see spnkit.limits)
+    limits: dict[str, int] = field(default_factory=dict, repr=False, compare=False)
 
-    def build(self, seed: int | None = None, registry: Any = None):
-        """Build the network (deterministic given the seed; default: the config's ``seed``)."""
+    def build(self, seed: int | None = None, registry: Any = None,
+              limits: Mapping[str, int] | None = None):
+        """Build the network (deterministic given the seed; default: the config's ``seed``).
+
+        ``limits`` raises size limits for this build (see :mod:`spnkit.limits`).
+        """
         from .build import build_network
 
-        return build_network(self, seed=seed, registry=registry)
+        return build_network(self, seed=seed, registry=registry, limits=limits)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> NetworkSpec:
         """A new spec with values replaced, e.g. ``{"blocks[views].partition.views": 4}``."""
@@ -234,7 +241,12 @@ def check_config(config: Mapping[str, Any], registry: Any = None) -> NetworkSpec
     seed = Int(default=0, min=0).check(raw.get("seed", 0), "seed")
     if "variables" not in raw:
         raise ConfigError("variables: missing; expected a table of variable groups")
+    limits = _check_limits(raw.get("limits"))
     variables = _check_variables(raw["variables"], registry)
+    total = sum(v.count for v in variables)
+    if total > limits.max_variables:
+        raise ConfigError("variables: " + refuse("the config declares {n} variables", total,
+                                                 "max_variables", limits, config=True))
     var_names = {v.name for v in variables}
     if "blocks" not in raw:
         raise ConfigError("blocks: missing; expected a list of blocks ([[blocks]] tables)")
@@ -299,4 +311,16 @@ def check_config(config: Mapping[str, Any], registry: Any = None) -> NetworkSpec
                 raise ConfigError(f"{b.path}.over: the class variable {fmt_value(root.var)} "
                                   "cannot be an input of a block")
     return NetworkSpec(name, description, seed, tuple(variables), tuple(blocks), root, raw,
-                       registry)
+                       registry, dict(raw.get("limits") or {}))
+
+
+def _check_limits(value: Any) -> Limits:
+    if value is None:
+        return get_limits()
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"limits: expected a table such as {{max_nodes = 20000000}}, got "
+                          f"{fmt_value(value)}")
+    try:
+        return get_limits().replace(value)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None

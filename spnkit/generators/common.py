@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -10,7 +11,7 @@ import numpy as np
 from ..dsl.schema import Choice
 from ..structure.nodes import Node, Sum
 
-__all__ = ["WEIGHTS_OPTION", "InputGroup", "distinct_partitions", "make_sum", "random_partition"]
+__all__ = ["WEIGHTS_OPTION", "InputGroup", "count_partitions", "distinct_partitions", "make_sum", "random_partition"]
 
 WEIGHTS_OPTION = Choice(
     ("random", "uniform"),
@@ -73,6 +74,32 @@ def random_partition(items: Sequence[Any], k: int, rng: np.random.Generator,
     return tuple(parts)
 
 
+def count_partitions(n: int, k: int, balanced: bool = True, cap: int | None = None) -> int:
+    """Distinct partitions of ``n`` labelled items into ``k`` non-empty parts (balanced:
+    sizes from ``np.array_split``; else a Stirling number of the second kind).
+
+    With ``cap``, any value >= ``cap`` may be returned as ``cap`` (cheap for large n).
+    """
+    if k <= 1 or k >= n:
+        return 1
+    if balanced:
+        sizes = [len(c) for c in np.array_split(np.arange(n), k)]
+        total = math.factorial(n)
+        for z in sizes:
+            total //= math.factorial(z)
+        for z in set(sizes):
+            total //= math.factorial(sizes.count(z))
+        return total if cap is None else min(total, cap)
+    row = [1] + [0] * k  # Stirling numbers S(m, j), j = 0..k, for growing m
+    for m in range(1, n + 1):
+        for j in range(min(m, k), 0, -1):
+            row[j] = j * row[j] + row[j - 1]
+        row[0] = 0
+        if cap is not None and row[k] >= cap:
+            return cap
+    return row[k] if cap is None else min(row[k], cap)
+
+
 def distinct_partitions(items: Sequence[Any], k: int, count: int, rng: np.random.Generator,
                         balanced: bool = True) -> list[tuple[tuple[Any, ...], ...]]:
     """Up to ``count`` distinct random partitions of ``items`` into ``k`` parts.
@@ -83,6 +110,7 @@ def distinct_partitions(items: Sequence[Any], k: int, count: int, rng: np.random
     n = len(items)
     if k <= 1 or k >= n:
         return [random_partition(items, min(k, n), rng, balanced)] if n else []
+    count = min(count, count_partitions(n, k, balanced, cap=count))
     out: list[tuple[tuple[Any, ...], ...]] = []
     seen: set[tuple[tuple[Any, ...], ...]] = set()
     for _ in range(50 * count):

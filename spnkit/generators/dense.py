@@ -26,9 +26,9 @@ import numpy as np
 
 from ..dsl.schema import Bool, Choice, Int
 from ..structure.nodes import Node, Product
-from .common import WEIGHTS_OPTION, InputGroup, distinct_partitions, make_sum
+from .common import WEIGHTS_OPTION, InputGroup, count_partitions, distinct_partitions, make_sum
 
-__all__ = ["DENSE_OPTIONS", "generate_dense"]
+__all__ = ["DENSE_OPTIONS", "dense_size", "generate_dense"]
 
 DENSE_OPTIONS = {
     "decompositions": Int(default=1, min=1, doc="random decompositions of each set"),
@@ -110,3 +110,72 @@ def generate_dense(inputs: Sequence[InputGroup], options: dict[str, Any],
             products.extend(Product(combo) for combo in itertools.product(*parts))
         built[sid] = tuple(make_sum(products, rng, wmode) for _ in range(n_out))
     return built[0]  # type: ignore[return-value]
+
+
+def dense_size(input_sizes: Sequence[int], options: dict[str, Any]) -> dict[str, int]:
+    """Nodes, edges and sum weights :func:`generate_dense` makes over inputs of these sizes.
+
+    Computed on set sizes (memoised), without building: exact for balanced splits
+    whose sets have at least ``decompositions`` distinct partitions, an upper bound
+    otherwise (fewer distinct decompositions exist). Unbalanced splits are counted
+    as balanced (an estimate). Used by the DSL to refuse oversized networks.
+    """
+    n_decomp = options.get("decompositions", 1)
+    n_sub = options.get("subsets", 2)
+    n_mix = options.get("mixtures", 4)
+    top = options.get("top_sums", 1)
+    raw = options.get("input_dist", "mixture") == "raw"
+    n_in_mix = options.get("input_mixtures") or n_mix
+    n = len(input_sizes)
+    if n == 0:
+        return {"nodes": 0, "edges": 0, "weights": 0}
+    widest = max(input_sizes)
+    single_out = widest if raw else n_in_mix
+    # every input becomes a single part once (shared), as mixtures over its nodes
+    nodes = 0 if raw else n * n_in_mix
+    edges = 0 if raw else n_in_mix * sum(input_sizes)
+    weights = edges
+    if n == 1:
+        return {"nodes": nodes + top, "edges": edges + top * single_out,
+                "weights": weights + top * single_out}
+    memo: dict[tuple[int, int], tuple[int, int]] = {}
+
+    def subtree(s: int, n_out: int) -> tuple[int, int]:
+        """(nodes, edges) of a set of size s > 1 with n_out sums, its products and subsets."""
+        key = (s, n_out)
+        if key in memo:
+            return memo[key]
+        k = min(n_sub, s)
+        sizes = [len(c) for c in np.array_split(np.arange(s), k)]
+        d = 1 if k >= s else min(n_decomp, count_partitions(s, k))
+        prods = 1
+        sub_nodes = sub_edges = 0
+        for z in sizes:
+            prods *= n_mix if z > 1 else single_out
+            if z > 1:
+                a, b = subtree(z, n_mix)
+                sub_nodes += a
+                sub_edges += b
+        out = (n_out + d * (prods + sub_nodes), n_out * d * prods + d * (prods * k + sub_edges))
+        memo[key] = out
+        return out
+
+    t_nodes, t_edges = subtree(n, top)
+    # sum edges: every edge out of a sum node; products have prods * k edges each level
+    return {"nodes": nodes + t_nodes, "edges": edges + t_edges,
+            "weights": weights + _sum_edges(n, top, n_sub, n_decomp, n_mix, single_out)}
+
+
+def _sum_edges(s: int, n_out: int, n_sub: int, n_decomp: int, n_mix: int,
+               single_out: int) -> int:
+    k = min(n_sub, s)
+    sizes = [len(c) for c in np.array_split(np.arange(s), k)]
+    d = 1 if k >= s else min(n_decomp, count_partitions(s, k))
+    prods = 1
+    for z in sizes:
+        prods *= n_mix if z > 1 else single_out
+    below = sum(_sum_edges(z, n_mix, n_sub, n_decomp, n_mix, single_out) for z in sizes if z > 1)
+    return n_out * d * prods + d * below
+
+
+generate_dense.estimate_size = dense_size  # type: ignore[attr-defined]

@@ -38,3 +38,19 @@ def generate_naive_bayes(inputs: Sequence[InputGroup], options: dict[str, Any],
         factors = [g[0] if len(g) == 1 else make_sum(tuple(g), rng, wmode) for g in inputs]
         comps.append(factors[0] if len(factors) == 1 else Product(factors))
     return tuple(make_sum(comps, rng, wmode) for _ in range(top))
+
+
+def naive_bayes_size(input_sizes: Sequence[int], options: dict[str, Any]) -> dict[str, int]:
+    """Nodes, edges and sum weights :func:`generate_naive_bayes` makes (exact, no building)."""
+    k = options.get("components", 2)
+    top = options.get("top_sums", 1)
+    n = len(input_sizes)
+    wide = [z for z in input_sizes if z > 1]
+    sums = k * len(wide)
+    sum_edges = k * sum(wide)
+    prods = k if n > 1 else 0
+    return {"nodes": sums + prods + top, "edges": sum_edges + prods * n + top * k,
+            "weights": sum_edges + top * k}
+
+
+generate_naive_bayes.estimate_size = naive_bayes_size  # type: ignore[attr-defined]

@@ -88,3 +88,26 @@ def generate_ratspn(inputs: Sequence[InputGroup], options: dict[str, Any],
                 nodes[rid] = [make_sum(prods, rng, wmode) for _ in range(n_sums)]
     children = root_products or root_leaf_nodes
     return tuple(make_sum(children, rng, wmode) for _ in range(top))
+
+
+def ratspn_size(input_sizes: Sequence[int], options: dict[str, Any]) -> dict[str, int]:
+    """An upper bound on the nodes, edges and sum weights :func:`generate_ratspn` makes."""
+    depth = options.get("depth", 2)
+    reps = options.get("repetitions", 2)
+    n_sums = options.get("sums", 2)
+    n_dist = options.get("input_distributions", 2)
+    top = options.get("top_sums", 1)
+    n = len(input_sizes)
+    wide = sum(z for z in input_sizes if z > 1)
+    n_wide = sum(1 for z in input_sizes if z > 1)
+    internal = min((1 << min(depth, 62)) - 1, max(n - 1, 0))
+    leaf_regions = internal + 1
+    per = max(n_sums, n_dist) ** 2
+    nodes = reps * (n_dist * (leaf_regions + n_wide) + internal * (per + n_sums))
+    sum_edges = reps * (n_dist * wide + internal * n_sums * per)
+    edges = sum_edges + reps * (n_dist * n + internal * 2 * per)
+    return {"nodes": nodes + top, "edges": edges + top * reps * per,
+            "weights": sum_edges + top * reps * per}
+
+
+generate_ratspn.estimate_size = ratspn_size  # type: ignore[attr-defined]

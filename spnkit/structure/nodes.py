@@ -52,7 +52,16 @@ def _check_var(var: Any) -> int:
         raise TypeError(f"variable index: expected a non-negative int, got {var!r}")
     if var < 0:
         raise InvalidStructureError(f"variable index: expected a non-negative int, got {var}")
+    _check_size("variable index {n} needs more variables than allowed", var, "max_variables")
     return int(var)
+
+
+def _check_size(what: str, value: int, limit: str, count: bool = False) -> None:
+    """Refuse an index >= the limit (a count > the limit when ``count``)."""
+    from ..limits import get_limits, refuse
+
+    if value + (0 if count else 1) > getattr(get_limits(), limit):
+        raise InvalidStructureError(refuse(what, int(value), limit))
 
 
 class Node:
@@ -203,6 +212,9 @@ class Indicator(Leaf):
             isinstance(num_states, bool) or not isinstance(num_states, (int, np.integer))
         ):
             raise TypeError(f"Indicator num_states: expected an int or None, got {num_states!r}")
+        _check_size("Indicator state {n} needs more states than allowed", state, "max_states")
+        if num_states is not None:
+            _check_size("Indicator num_states = {n}", num_states, "max_states", count=True)
         object.__setattr__(self, "state", int(state))
         object.__setattr__(self, "num_states", None if num_states is None else int(num_states))
         self._freeze()
