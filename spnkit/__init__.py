@@ -1,7 +1,14 @@
 """spnkit: fast, general Sum-Product Networks (structure DSL, numba kernels, learning)."""
 
 from .compiled import CompiledSPN, compile
-from .errors import ConfigError, InvalidStructureError, ModelFileError, PluginError, SpnkitError
+from .errors import (
+    ConfigError,
+    InvalidStructureError,
+    ModelFileError,
+    OutputPathError,
+    PluginError,
+    SpnkitError,
+)
 from .hookspecs import hookimpl
 from .io import load, save
 from .structure import (
@@ -31,6 +38,7 @@ __all__ = [
     "InvalidStructureError",
     "Leaf",
     "ModelFileError",
+    "OutputPathError",
     "Node",
     "PluginError",
     "Product",

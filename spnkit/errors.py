@@ -19,3 +19,7 @@ class ConfigError(SpnkitError, ValueError):
 
 class PluginError(SpnkitError, RuntimeError):
     """A plugin failed or conflicts with another; the message names the plugin(s)."""
+
+
+class OutputPathError(SpnkitError, OSError):
+    """An output path cannot be written (a parent is a file, not writable, ...)."""

@@ -32,6 +32,7 @@ import contextlib
 import io as _io
 import json
 import os
+import stat
 import tempfile
 import zipfile
 from pathlib import Path
@@ -39,10 +40,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InvalidStructureError, ModelFileError
+from .errors import InvalidStructureError, ModelFileError, OutputPathError
 from .structure.nodes import Bernoulli, Categorical, Gaussian, Indicator, Node, Product, Sum
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "load", "save"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "atomic_open", "check_output_path", "load", "save"]
 
 FORMAT = "spnkit-model"
 FORMAT_VERSION = 1
@@ -51,17 +52,67 @@ _BUILTIN_LEAVES: dict[str, type] = {
 }
 
 
+def check_output_path(path: str | os.PathLike, what: str = "output") -> Path:
+    """Check that ``path`` can be written (before any long work) and create its parents.
+
+    Raises :class:`~spnkit.errors.OutputPathError` naming the path when an ancestor is
+    a file, the target is a directory, or the directory is not writable. Every writer
+    (``atomic_open``) and every CLI output goes through this, so parents are created
+    the same way everywhere.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputPathError(f"{what} {path}: is a directory; expected a file path")
+    parent = path.parent
+    for anc in [parent, *parent.parents]:
+        if anc.exists():
+            if not anc.is_dir():
+                raise OutputPathError(f"{what} {path}: {anc} is a file, not a directory")
+            break
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(f"{what} {path}: cannot create directory {parent} "
+                              f"({exc.strerror or exc})") from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputPathError(f"{what} {path}: directory {parent} is not writable")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise OutputPathError(f"{what} {path}: the file exists and is not writable")
+    return path
+
+
+def _umask() -> int:
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    old = os.umask(0o022)  # no /proc: read it the portable way
+    os.umask(old)
+    return old
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "wb"):
     """Open ``path`` for writing atomically: a temporary file in the same directory,
-    fsynced and moved over ``path`` with ``os.replace`` only if the block succeeds."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    fsynced and moved over ``path`` with ``os.replace`` only if the block succeeds.
+
+    Parents are created (:func:`check_output_path`); a new file gets the usual mode
+    (``0o666`` minus the umask), an overwritten file keeps its mode.
+    """
+    path = check_output_path(path)
+    try:
+        keep = stat.S_IMODE(path.stat().st_mode)
+    except FileNotFoundError:
+        keep = 0o666 & ~_umask()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, mode) as fh:
             yield fh
             fh.flush()
+            os.fchmod(fh.fileno(), keep)
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
@@ -120,6 +171,7 @@ def save(net: Any, path: str | os.PathLike, metadata: dict[str, Any] | None = No
         "num_nodes": net.num_nodes,
         "num_edges": net.num_edges,
         "num_vars": net.num_vars,
+        "num_params": int(net.num_params),
         "node_names": list(net.node_names),
         "leaf_types": leaf_types,
         "metadata": meta_json,
@@ -153,16 +205,70 @@ def _leaf_class(kind: str, extra: dict[str, type] | None) -> type:
     )
 
 
+#: bytes of model.json allowed per declared node (names, leaf types), plus a fixed slack
+_JSON_BYTES_PER_NODE = 512
+_SLACK = 1 << 20
+
+
+def _declared(doc: dict[str, Any], path: Path) -> tuple[int, int, int, int | None]:
+    """The sizes model.json declares, each checked against the size limits."""
+    from .limits import get_limits, refuse
+
+    lim = get_limits()
+    out = []
+    for key, limit in (("num_nodes", "max_nodes"), ("num_edges", "max_edges"),
+                       ("num_vars", "max_variables"), ("num_params", "max_params")):
+        v = doc.get(key)
+        if v is None and key == "num_params":  # files written before num_params was stored
+            out.append(None)
+            continue
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ModelFileError(f"{path}: corrupt model file ({key} {v!r}; expected an "
+                                 "integer >= 0)")
+        if v > getattr(lim, limit):
+            raise ModelFileError(f"{path}: " + refuse(f"the file declares {{n}} "
+                                                      f"{key[4:]}", v, limit))
+        out.append(v)
+    return out[0], out[1], out[2], out[3]
+
+
+def _array_cap(n_nodes: int, n_edges: int, n_params: int | None) -> int:
+    """Most bytes the arrays of a network of this declared size can take (npz included)."""
+    params = n_params if n_params is not None else 64 * n_nodes
+    return 8 * (8 * n_nodes + 2 * n_edges + params) + _SLACK
+
+
+def _read_member(zf: zipfile.ZipFile, name: str, cap: int, path: Path, why: str) -> bytes:
+    info = zf.getinfo(name)
+    if info.file_size > cap:
+        raise ModelFileError(
+            f"{path}: corrupt or malicious model file ({name} would decompress to "
+            f"{info.file_size:,} bytes; {why} allow at most {cap:,})")
+    try:
+        return zf.read(name)
+    except Exception as exc:  # noqa: BLE001 - zlib.error, BadZipFile, CRC, EOF: all corrupt
+        raise ModelFileError(f"{path}: corrupt model file ({name}: {type(exc).__name__}: "
+                             f"{exc})") from None
+
+
+def _open_zip(data: Any, path: Path, what: str) -> zipfile.ZipFile:
+    try:
+        return zipfile.ZipFile(data)
+    except Exception:  # noqa: BLE001 - BadZipFile, NotImplementedError (bad version), EOF...
+        raise ModelFileError(
+            f"{path}: not a spnkit model file (expected {what}; the file is corrupt, "
+            "truncated or of another format)"
+        ) from None
+
+
 def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    from .limits import get_limits
+
     if not path.exists():
         raise FileNotFoundError(f"model file not found: {path}")
-    try:
-        zf = zipfile.ZipFile(path)
-    except zipfile.BadZipFile:
-        raise ModelFileError(
-            f"{path}: not a spnkit model file (expected a zip archive with model.json and "
-            "arrays.npz; the file is corrupt, truncated or of another format)"
-        ) from None
+    if path.is_dir():
+        raise ModelFileError(f"{path}: is a directory, not a spnkit model file")
+    zf = _open_zip(path, path, "a zip archive with model.json and arrays.npz")
     with zf:
         names = set(zf.namelist())
         if "model.json" not in names or "arrays.npz" not in names:
@@ -170,27 +276,55 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
                 f"{path}: not a spnkit model file (missing model.json or arrays.npz; "
                 f"found {sorted(names)[:5]})"
             )
+        json_cap = _JSON_BYTES_PER_NODE * get_limits().max_nodes + _SLACK
+        text = _read_member(zf, "model.json", json_cap, path, "the node limit (max_nodes) "
+                            "and the bytes per node name")
         try:
-            doc = json.loads(zf.read("model.json").decode("utf-8"))
-            raw = zf.read("arrays.npz")
-        except (zipfile.BadZipFile, OSError, EOFError, ValueError, UnicodeDecodeError) as exc:
-            raise ModelFileError(f"{path}: corrupt model file ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ModelFileError(f"{path}: not a spnkit model file (no \"format\": \"{FORMAT}\")")
-    ver = doc.get("format_version")
-    if not isinstance(ver, int):
-        raise ModelFileError(f"{path}: corrupt model file (format_version {ver!r})")
-    if ver > FORMAT_VERSION:
-        raise ModelFileError(
-            f"{path}: written by a newer spnkit (format version {ver}, this version reads "
-            f"up to {FORMAT_VERSION}); upgrade spnkit to load it"
-        )
+            doc = json.loads(text.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+            raise ModelFileError(f"{path}: corrupt model file (model.json: {exc})") from None
+        _check_doc(doc, path)
+        n, e, _v, p = _declared(doc, path)
+        cap = _array_cap(n, e, p)
+        why = f"the declared {n:,} nodes and {e:,} edges"
+        raw = _read_member(zf, "arrays.npz", cap, path, why)
+    inner = _open_zip(_io.BytesIO(raw), path, "arrays.npz to be an npz archive")
+    with inner:
+        total = sum(i.file_size for i in inner.infolist())
+        if total > cap:
+            raise ModelFileError(
+                f"{path}: corrupt or malicious model file (the arrays would decompress to "
+                f"{total:,} bytes; {why} allow at most {cap:,})")
     try:
         with np.load(_io.BytesIO(raw), allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except Exception as exc:  # noqa: BLE001 - any numpy failure means a corrupt file
         raise ModelFileError(f"{path}: corrupt array data in model file ({exc})") from None
     return doc, arrays
+
+
+def _check_doc(doc: Any, path: Path) -> None:
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise ModelFileError(f"{path}: not a spnkit model file (no \"format\": \"{FORMAT}\")")
+    ver = doc.get("format_version")
+    if isinstance(ver, bool) or not isinstance(ver, int):
+        raise ModelFileError(f"{path}: corrupt model file (format_version {ver!r})")
+    if ver > FORMAT_VERSION:
+        raise ModelFileError(
+            f"{path}: written by a newer spnkit (format version {ver}, this version reads "
+            f"up to {FORMAT_VERSION}); upgrade spnkit to load it"
+        )
+    meta = doc.get("metadata", {})
+    if meta is not None and not isinstance(meta, dict):
+        raise ModelFileError(f"{path}: corrupt model file (metadata: expected a JSON object, "
+                             f"got {type(meta).__name__})")
+    lts = doc.get("leaf_types", [])
+    if not isinstance(lts, list) or not all(
+            isinstance(lt, dict) and isinstance(lt.get("kind"), str)
+            and isinstance(lt.get("params"), list)
+            and all(isinstance(q, str) for q in lt["params"]) for lt in lts):
+        raise ModelFileError(f"{path}: corrupt model file (leaf_types: expected a list of "
+                             '{"kind": str, "params": [str, ...]} objects)')
 
 
 def _need(arrays: dict[str, np.ndarray], key: str, path: Path) -> np.ndarray:
@@ -233,6 +367,17 @@ def load(path: str | os.PathLike, leaf_types: dict[str, type] | None = None) -> 
             or N == 0
         ):
             raise ModelFileError(f"{path}: corrupt model file (inconsistent array shapes)")
+        n_decl, e_decl, v_decl, _p = _declared(doc, path)
+        if (N, ch.shape[0]) != (n_decl, e_decl):
+            raise ModelFileError(
+                f"{path}: corrupt model file (arrays hold {N} nodes and {ch.shape[0]} edges; "
+                f"model.json declares {n_decl} and {e_decl})")
+        is_leaf = (kind == 0) | (kind == 1)
+        if np.any(leaf_var[is_leaf] < 0) or np.any(leaf_var[is_leaf] >= v_decl):
+            bad = int(leaf_var[is_leaf][(leaf_var[is_leaf] < 0) | (leaf_var[is_leaf] >= v_decl)][0])
+            raise ModelFileError(
+                f"{path}: corrupt model file (a leaf uses variable {bad}; the file declares "
+                f"{v_decl} variables, indices 0..{v_decl - 1})")
         owner = np.repeat(np.arange(N), np.diff(ptr))
         if ch.size and (np.any(ch < 0) or np.any(ch >= owner)):
             raise ModelFileError(
@@ -292,7 +437,7 @@ def load(path: str | os.PathLike, leaf_types: dict[str, type] | None = None) -> 
         raise
     except InvalidStructureError as exc:
         raise ModelFileError(f"{path}: model file holds an invalid network: {exc}") from None
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
+    except Exception as exc:  # noqa: BLE001 - a leaf type's unpack, numpy casts, ...
         raise ModelFileError(f"{path}: corrupt model file ({type(exc).__name__}: {exc})") from None
     net = CompiledSPN._from_order(built, report)
     net.metadata = dict(doc.get("metadata") or {})
