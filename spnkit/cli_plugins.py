@@ -94,8 +94,12 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 def _cmd_build(args: argparse.Namespace, registry: Registry | None = None) -> int:
     from .dsl import build
     from .errors import SpnkitError
+    from .io import check_output_path
 
     try:
+        for opt in ("dot", "save"):  # before building: a bad path must not cost a build
+            if getattr(args, opt):
+                check_output_path(getattr(args, opt), f"--{opt}")
         net = build(args.config, seed=args.seed, overrides=_parse_set(args.set),
                     registry=registry or get_registry())
     except SpnkitError as exc:

@@ -9,7 +9,6 @@ child's position) and, for sum edges, ``weight``.
 from __future__ import annotations
 
 import os
-import tempfile
 from typing import Any
 
 import networkx as nx
@@ -122,15 +121,9 @@ def _short(v: Any) -> str:
 
 
 def write_dot(root: Node, path: str | os.PathLike, **kwargs: Any) -> None:
-    """Write :func:`to_dot` to ``path`` atomically (temp file, then ``os.replace``)."""
+    """Write :func:`to_dot` to ``path`` atomically (:func:`spnkit.io.atomic_open`)."""
+    from .io import atomic_open
+
     text = to_dot(root, **kwargs)
-    path = os.fspath(path)
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_open(path, "w") as f:
+        f.write(text)

@@ -43,7 +43,8 @@ import numpy as np
 from .errors import InvalidStructureError, ModelFileError, OutputPathError
 from .structure.nodes import Bernoulli, Categorical, Gaussian, Indicator, Node, Product, Sum
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "atomic_open", "check_output_path", "load", "save"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "atomic_open", "check_output_dir", "check_output_path", "load",
+           "save"]
 
 FORMAT = "spnkit-model"
 FORMAT_VERSION = 1
@@ -78,6 +79,23 @@ def check_output_path(path: str | os.PathLike, what: str = "output") -> Path:
         raise OutputPathError(f"{what} {path}: directory {parent} is not writable")
     if path.exists() and not os.access(path, os.W_OK):
         raise OutputPathError(f"{what} {path}: the file exists and is not writable")
+    return path
+
+
+def check_output_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
+    """Like :func:`check_output_path` for a directory: create it (and its parents)."""
+    path = Path(path)
+    for anc in [path, *path.parents]:
+        if anc.exists():
+            if not anc.is_dir():
+                raise OutputPathError(f"{what} {path}: {anc} is a file, not a directory")
+            break
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(f"{what} {path}: cannot create it ({exc.strerror or exc})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise OutputPathError(f"{what} {path}: not writable")
     return path
 
 

@@ -9,8 +9,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
-__all__ = ["COMMAND_MODULES", "build_parser", "main"]
+from spnkit.errors import SpnkitError
+
+__all__ = ["COMMAND_MODULES", "build_parser", "check_outputs", "main"]
 
 #: modules with an ``add_commands(subparsers)`` function, in help order
 COMMAND_MODULES = ["spnkit_dgsm.commands", "spnkit_dgsm.data.cli"]
@@ -36,10 +39,35 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 1
     try:
+        check_outputs(args)
         return int(args.func(args) or 0)
-    except (ValueError, TypeError, FileNotFoundError, KeyError) as err:
+    except (ValueError, TypeError, OSError, KeyError, SpnkitError) as err:
         print(f"spnkit-dgsm {args.command}: error: {err}", file=sys.stderr)
         return 2
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Check every output path of a command before it runs (writable, parent a directory).
+
+    A subcommand declares its outputs with ``set_defaults(outputs={"out": "file",
+    "map_out": "file"})`` (``"dir"`` for a directory); without a declaration an
+    ``--out`` with a suffix is a file and one without is a directory.
+    """
+    from spnkit.io import check_output_dir, check_output_path
+
+    outputs = getattr(args, "outputs", None)
+    if outputs is None:
+        out = getattr(args, "out", None)
+        outputs = {} if out is None else {"out": "file" if Path(out).suffix else "dir"}
+    for attr, kind in outputs.items():
+        value = getattr(args, attr, None)
+        if value is None:
+            continue
+        flag = "--" + attr.replace("_", "-")
+        if kind == "dir":
+            check_output_dir(value, flag)
+        else:
+            check_output_path(value, flag)
 
 
 if __name__ == "__main__":  # pragma: no cover

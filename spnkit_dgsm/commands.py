@@ -25,7 +25,7 @@ def add_commands(subparsers) -> None:
                    help="leave this floor out of training (repeatable)")
     p.add_argument("--max-iter", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
-    p.set_defaults(func=_train)
+    p.set_defaults(func=_train, outputs={"out": "file"})
 
     p = subparsers.add_parser(
         "task",
@@ -39,7 +39,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--option", "-o", action="append", default=[], metavar="KEY=VALUE",
                    help="task option (repeatable), e.g. -o quantile=0.1")
     p.add_argument("--out", help="write the result here (.json summary, .npz arrays)")
-    p.set_defaults(func=_task)
+    p.set_defaults(func=_task, outputs={"out": "file"})
 
 
 def _dataset(path: str | None):
@@ -110,13 +110,13 @@ def _task(args: argparse.Namespace) -> int:
     if name not in reg.tasks:
         known = sorted(t for t in reg.tasks if t.startswith("dgsm."))
         raise ValueError(f"unknown task {args.name!r}; registered DGSM tasks: {known}")
-    data = _dataset(args.data)
-    if args.floor is not None and name != "dgsm.baselines":
-        data = data.subset(np.isin(data.floor, args.floor))
-    if args.model is None and name != "dgsm.baselines":
+    if args.model is None and name != "dgsm.baselines":  # before simulating the building
         raise ValueError(f"task {name} needs --model (train one with 'spnkit-dgsm train')")
     model = DGSM.load(args.model) if args.model else None
     options = dict(_parse_option(o) for o in args.option)
+    data = _dataset(args.data)
+    if args.floor is not None and name != "dgsm.baselines":
+        data = data.subset(np.isin(data.floor, args.floor))
     result = reg.tasks[name](model, data, **options)
     from .report import to_jsonable
 

@@ -1,6 +1,7 @@
 """DGSM data: simulated office building, real-robot loaders and the polar-grid pipeline."""
 
 from .dataset import KNOWN_CLASSES, NOVEL_CLASSES, Dataset
+from .errors import DatasetError
 from .grid import (
     ANGLE_EDGES,
     CART_CELLS,
@@ -31,6 +32,7 @@ __all__ = [
     "N_RINGS",
     "RING_EDGES",
     "Dataset",
+    "DatasetError",
     "GridMap",
     "LaserScan",
     "OccupancyMapper",

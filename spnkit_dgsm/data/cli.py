@@ -26,7 +26,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="simulator option (JSON value), e.g. place_step=0.3; repeatable")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.set_defaults(func=_simulate)
+    p.set_defaults(func=_simulate, outputs={"out": "dir"})
 
     p = sub.add_parser("from-map", help="dataset from a ROS map (YAML + image) and a places CSV")
     p.add_argument("map_yaml")
@@ -34,7 +34,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--out", required=True, help="dataset file (.npz)")
     p.add_argument("--label-map", help="JSON/YAML file mapping your labels to model classes")
     p.add_argument("--floor", type=int, default=0)
-    p.set_defaults(func=_from_map)
+    p.set_defaults(func=_from_map, outputs={"out": "file"})
 
     p = sub.add_parser("from-log", help="dataset along a CARMEN log or ROS bag trajectory")
     p.add_argument("log")
@@ -48,7 +48,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--pose-topic", help="nav_msgs/Odometry topic, or 'tf'")
     p.add_argument("--fixed-frame", default="odom")
     p.add_argument("--map-out", help="also write the built map as ROS YAML + PGM here")
-    p.set_defaults(func=_from_log)
+    p.set_defaults(func=_from_log, outputs={"out": "file", "map_out": "file"})
 
     p = sub.add_parser("show", help="summarise a dataset and draw one sample")
     p.add_argument("dataset")
@@ -56,7 +56,7 @@ def add_commands(subparsers) -> None:
     g.add_argument("--index", type=int)
     g.add_argument("--label", help="draw a typical sample of this class")
     p.add_argument("--out", help="PNG path for the figure")
-    p.set_defaults(func=_show)
+    p.set_defaults(func=_show, outputs={"out": "file"})
 
 
 def _parse_options(items: list[str]) -> dict:

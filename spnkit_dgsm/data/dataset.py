@@ -9,9 +9,10 @@ import numpy as np
 
 from spnkit.io import atomic_open
 
+from .errors import DatasetError
 from .grid import CART_CELLS, N_ANGLES, N_RINGS
 
-__all__ = ["KNOWN_CLASSES", "NOVEL_CLASSES", "Dataset"]
+__all__ = ["KNOWN_CLASSES", "NOVEL_CLASSES", "Dataset", "DatasetError"]
 
 KNOWN_CLASSES = ("corridor", "doorway", "small_office", "large_office")
 NOVEL_CLASSES = ("kitchen", "meeting_room", "large_meeting_room", "elevator", "living_room")
@@ -135,19 +136,32 @@ class Dataset:
 
     @classmethod
     def load(cls, path) -> Dataset:
-        """Read a file written by :meth:`save`."""
+        """Read a file written by :meth:`save`; any bad file raises :class:`DatasetError`."""
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"dataset file not found: {path}")
+        if path.is_dir():
+            raise DatasetError(f"{path}: is a directory, not a dataset .npz file")
+        with path.open("rb") as fh:
+            head = fh.read(4)
+        if head[:2] != b"PK":
+            raise DatasetError(f"{path}: not a spnkit_dgsm dataset (expected an .npz archive "
+                               f"written by Dataset.save; the file starts with {head!r})")
         try:
             with np.load(path, allow_pickle=False) as z:
                 missing = [k for k in ("metadata", "polar") if k not in z.files]
                 if missing:
-                    raise ValueError(f"{path} is not a spnkit_dgsm dataset (missing {missing})")
+                    raise DatasetError(f"{path}: not a spnkit_dgsm dataset (missing {missing})")
                 meta = json.loads(str(z["metadata"]))
                 data = {k: z[k] for k in _ARRAYS if k in z.files}
-        except (OSError, ValueError) as err:
-            raise ValueError(f"cannot read dataset {path}: {err}") from err
-        if meta.pop("format", None) != _FORMAT:
-            raise ValueError(f"{path}: unsupported dataset format (expected {_FORMAT})")
-        return cls(**data, metadata=meta)
+        except DatasetError:
+            raise
+        except Exception as err:  # noqa: BLE001 - BadZipFile, zlib, EOF, JSON: a corrupt file
+            raise DatasetError(f"{path}: corrupt or truncated dataset ({type(err).__name__}: "
+                               f"{err})") from None
+        if not isinstance(meta, dict) or meta.pop("format", None) != _FORMAT:
+            raise DatasetError(f"{path}: unsupported dataset format (expected {_FORMAT})")
+        try:
+            return cls(**data, metadata=meta)
+        except (ValueError, TypeError) as err:
+            raise DatasetError(f"{path}: inconsistent dataset arrays ({err})") from None

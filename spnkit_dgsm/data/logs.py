@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .dataset import Dataset
+from .errors import DatasetError, check_map_cells
 from .grid import GridMap, local_grids, virtual_scan
 from .mapping import OccupancyMapper
 
@@ -47,14 +48,17 @@ def read_carmen(path, max_range: float = 30.0) -> list[LaserScan]:
     if not path.exists():
         raise FileNotFoundError(f"CARMEN log not found: {path}")
     scans: list[LaserScan] = []
-    with path.open() as fh:
-        for lineno, line in enumerate(fh, start=1):
+    with path.open(encoding="utf-8", errors="strict") as fh:
+        lines = _text_lines(fh, path, "a CARMEN log")
+        for lineno, line in lines:
             tok = line.split()
             if not tok or tok[0].startswith("#"):
                 continue
             try:
                 if tok[0] in ("FLASER", "RLASER"):
                     n = int(tok[1])
+                    if n < 2:
+                        raise ValueError(f"{n} beams; a laser line needs at least 2")
                     ranges = np.asarray(tok[2: 2 + n], dtype=float)
                     x, y, th = (float(v) for v in tok[2 + n: 5 + n])
                     t = float(tok[8 + n]) if len(tok) > 8 + n else float(len(scans))
@@ -62,7 +66,11 @@ def read_carmen(path, max_range: float = 30.0) -> list[LaserScan]:
                 elif tok[0] == "ROBOTLASER1":
                     start, _fov, res, mrange = (float(v) for v in tok[2:6])
                     n = int(tok[8])
+                    if n < 2:
+                        raise ValueError(f"{n} beams; a laser line needs at least 2")
                     ranges = np.asarray(tok[9: 9 + n], dtype=float)
+                    if len(ranges) != n:
+                        raise ValueError(f"{len(ranges)} ranges for {n} beams")
                     k = 9 + n
                     n_rem = int(tok[k])
                     k += 1 + n_rem
@@ -70,12 +78,34 @@ def read_carmen(path, max_range: float = 30.0) -> list[LaserScan]:
                     t = float(tok[k + 11]) if len(tok) > k + 11 else float(len(scans))
                     scans.append(LaserScan(ranges, start + np.arange(n) * res, (x, y, th), t,
                                            mrange if mrange > 0 else max_range))
+                else:
+                    continue
+                _check_scan(scans[-1])
             except (ValueError, IndexError) as err:
-                raise ValueError(f"{path}:{lineno}: malformed {tok[0]} line ({err})") from err
+                raise DatasetError(f"{path}:{lineno}: malformed {tok[0]} line ({err})") from None
     if not scans:
-        raise ValueError(f"{path}: no laser scans found (expected FLASER, RLASER or ROBOTLASER1 "
+        raise DatasetError(f"{path}: no laser scans found (expected FLASER, RLASER or ROBOTLASER1 "
                          "lines with poses)")
     return scans
+
+
+def _text_lines(fh, path: Path, what: str):
+    lineno = 0
+    try:
+        for lineno, line in enumerate(fh, start=1):  # noqa: B007 - used in the message
+            yield lineno, line
+    except UnicodeDecodeError as err:
+        raise DatasetError(f"{path}:{lineno + 1}: not {what} (a text file); byte "
+                           f"{err.object[err.start:err.start + 1]!r} is not UTF-8") from None
+
+
+def _check_scan(s: LaserScan) -> None:
+    if not all(math.isfinite(v) for v in s.pose):
+        raise ValueError(f"pose {s.pose} is not finite")
+    if not (math.isfinite(s.max_range) and s.max_range > 0):
+        raise ValueError(f"max range {s.max_range} must be a finite number > 0")
+    if len(s.ranges) != len(s.angles) or len(s.ranges) < 2:
+        raise ValueError(f"{len(s.ranges)} ranges for {len(s.angles)} beams")
 
 
 def write_carmen(path, scans: list[LaserScan]) -> Path:
@@ -147,25 +177,38 @@ def read_bag(path, scan_topic: str | None = None, pose_topic: str | None = None,
     when no odometry topic exists (or ``pose_topic='tf'``), from ``/tf`` and
     ``/tf_static`` chains from the scan's frame to ``fixed_frame``.
     """
-    from rosbags.highlevel import AnyReader
+    import rosbags.highlevel  # noqa: F401 - a missing optional dependency is an ImportError
 
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"bag not found: {path}")
+    try:
+        raw, odom_t, odom_p, tree, use_tf = _read_bag_messages(path, scan_topic, pose_topic)
+    except DatasetError:
+        raise
+    except Exception as err:  # noqa: BLE001 - rosbags raises many types on garbage input
+        raise DatasetError(f"{path}: not a readable ROS bag ({type(err).__name__}: "
+                           f"{str(err)[:200]})") from None
+    return _bag_scans(path, raw, odom_t, odom_p, tree, use_tf, fixed_frame, laser_offset)
+
+
+def _read_bag_messages(path: Path, scan_topic, pose_topic):
+    from rosbags.highlevel import AnyReader
+
     with AnyReader([path]) as reader:
         conns = reader.connections
         scans_c = [c for c in conns if c.msgtype == "sensor_msgs/msg/LaserScan" and
                    (scan_topic is None or c.topic == scan_topic)]
         if not scans_c:
             topics = sorted({f"{c.topic} ({c.msgtype})" for c in conns})
-            raise ValueError(f"{path}: no sensor_msgs/LaserScan messages"
-                             f"{' on ' + scan_topic if scan_topic else ''}; topics: {topics}")
+            raise DatasetError(f"{path}: no sensor_msgs/LaserScan messages"
+                               f"{' on ' + scan_topic if scan_topic else ''}; topics: {topics}")
         odom_c = [c for c in conns if c.msgtype == "nav_msgs/msg/Odometry" and
                   (pose_topic in (None, c.topic))]
         tf_c = [c for c in conns if c.msgtype == "tf2_msgs/msg/TFMessage"]
         use_tf = pose_topic == "tf" or not odom_c
         if use_tf and not tf_c:
-            raise ValueError(f"{path}: no poses: need nav_msgs/Odometry or /tf messages")
+            raise DatasetError(f"{path}: no poses: need nav_msgs/Odometry or /tf messages")
         odom_t, odom_p = [], []
         tree = _TfTree()
         raw = []
@@ -185,6 +228,10 @@ def read_bag(path, scan_topic: str | None = None, pose_topic: str | None = None,
                     q = tr.transform.rotation
                     tree.add(tr.header.frame_id, tr.child_frame_id, tt, tr.transform.translation.x,
                              tr.transform.translation.y, _yaw(q))
+    return raw, odom_t, odom_p, tree, use_tf
+
+
+def _bag_scans(path, raw, odom_t, odom_p, tree, use_tf, fixed_frame, laser_offset):
     order = np.argsort(odom_t) if odom_t else None
     ot = np.asarray(odom_t)[order] if odom_t else None
     op = np.asarray(odom_p)[order] if odom_p else None
@@ -207,9 +254,14 @@ def read_bag(path, scan_topic: str | None = None, pose_topic: str | None = None,
             x, y, th = op[i]
             pose = (x + math.cos(th) * lx - math.sin(th) * ly,
                     y + math.sin(th) * lx + math.cos(th) * ly, th + lth)
-        out.append(LaserScan(ranges, angles, pose, t, float(m.range_max)))
+        scan = LaserScan(ranges, angles, pose, t, float(m.range_max))
+        try:
+            _check_scan(scan)
+        except ValueError as err:
+            raise DatasetError(f"{path}: scan at t={t:.3f}: {err}") from None
+        out.append(scan)
     if not out:
-        raise ValueError(f"{path}: laser scans found but none has a pose (check pose_topic / "
+        raise DatasetError(f"{path}: laser scans found but none has a pose (check pose_topic / "
                          f"fixed_frame={fixed_frame!r})")
     return out
 
@@ -310,23 +362,34 @@ def _bounds(scans: list[LaserScan], margin: float) -> tuple[float, float, float,
 
 
 def map_from_scans(scans: list[LaserScan], resolution: float = 0.05,
-                   max_range: float | None = None) -> GridMap:
-    """Integrate all scans into one occupancy map (log-odds, known poses)."""
-    mapper = _mapper(scans, resolution, max_range)
+                   max_range: float | None = None, max_cells: int | None = None) -> GridMap:
+    """Integrate all scans into one occupancy map (log-odds, known poses).
+
+    A map above ``max_cells`` cells (default :data:`~spnkit_dgsm.data.errors.MAX_MAP_CELLS`)
+    is refused with :class:`DatasetError` before it is allocated.
+    """
+    mapper = _mapper(scans, resolution, max_range, max_cells, "scans")
     for s in scans:
         mapper.integrate(s.ranges, s.angles, s.pose, max_range or s.max_range)
     return mapper.map()
 
 
-def _mapper(scans, resolution, max_range) -> OccupancyMapper:
+def _mapper(scans, resolution, max_range, max_cells=None, where="log") -> OccupancyMapper:
+    if not (isinstance(resolution, (int, float)) and math.isfinite(resolution)
+            and resolution > 0):
+        raise ValueError(f"resolution: expected metres per cell > 0, got {resolution!r}")
     reach = max_range or max(s.max_range for s in scans)
     x0, y0, x1, y1 = _bounds(scans, min(reach, 30.0) + 1.0)
+    check_map_cells((y1 - y0) / resolution, (x1 - x0) / resolution,
+                    f"{where} (poses span x {x0:.1f}..{x1:.1f} m, y {y0:.1f}..{y1:.1f} m at "
+                    f"{resolution} m per cell)", max_cells)
     return OccupancyMapper(resolution, (x1 - x0, y1 - y0), (x0, y0))
 
 
 def from_log(path, rooms_json=None, label_map=None, fmt: str = "auto", resolution: float = 0.05,
              place_step: float = 0.5, online: bool = True, max_range: float | None = None,
-             scan_max_range: float = 10.0, floor: int = 0, **bag_options) -> Dataset:
+             scan_max_range: float = 10.0, floor: int = 0, max_cells: int | None = None,
+             **bag_options) -> Dataset:
     """Places along a logged trajectory (CARMEN log or ROS bag).
 
     Scans are integrated into a log-odds map; every ``place_step`` metres of
@@ -344,7 +407,9 @@ def from_log(path, rooms_json=None, label_map=None, fmt: str = "auto", resolutio
         scans = read_bag(path, **bag_options)
     else:
         raise ValueError(f"fmt must be 'auto', 'carmen' or 'bag', got {fmt!r}")
-    mapper = _mapper(scans, resolution, max_range)
+    if not (isinstance(place_step, (int, float)) and place_step > 0):
+        raise ValueError(f"place_step: expected metres > 0, got {place_step!r}")
+    mapper = _mapper(scans, resolution, max_range, max_cells, str(path))
     polar, cart, scan_out = [], [], []
     travelled = np.inf
     prev = None

@@ -6,14 +6,14 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
+from spnkit.io import atomic_open
 
+from .errors import DatasetError, check_map_cells
 from .grid import GridMap
 
 __all__ = [
@@ -30,20 +30,16 @@ _REQUIRED = ("image", "resolution", "origin", "negate", "occupied_thresh", "free
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_open(path, "wb") as fh:
+        fh.write(data)
 
 
 # --------------------------------------------------------------------------- ROS maps
-def read_ros_map(map_yaml) -> GridMap:
+#: metres per pixel accepted in a map YAML (1 mm .. 10 m; outside is a unit or typing error)
+RESOLUTION_RANGE = (1e-3, 10.0)
+
+
+def read_ros_map(map_yaml, max_cells: int | None = None) -> GridMap:
     """Read a ROS map_server map (YAML + PGM/PNG) into a :class:`GridMap`.
 
     Honours ``resolution``, ``origin`` [x, y, yaw], ``negate``, ``occupied_thresh``,
@@ -56,38 +52,43 @@ def read_ros_map(map_yaml) -> GridMap:
     try:
         meta = yaml.safe_load(map_yaml.read_text())
     except yaml.YAMLError as err:
-        raise ValueError(f"{map_yaml}: not valid YAML ({err})") from err
+        raise DatasetError(f"{map_yaml}: not valid YAML ({err})") from err
     if not isinstance(meta, dict):
         msg = f"{map_yaml}: expected a mapping with keys {list(_REQUIRED)}, got {type(meta).__name__}"
-        raise ValueError(msg)  # noqa: TRY004 - bad file content, not a bad argument
+        raise DatasetError(msg)  # noqa: TRY004 - bad file content, not a bad argument
     missing = [k for k in _REQUIRED if k not in meta]
     if missing:
-        raise ValueError(f"{map_yaml}: missing map_server key(s) {missing} "
+        raise DatasetError(f"{map_yaml}: missing map_server key(s) {missing} "
                          f"(a ROS map YAML needs {list(_REQUIRED)})")
     try:
         res = float(meta["resolution"])
         occ_t = float(meta["occupied_thresh"])
         free_t = float(meta["free_thresh"])
     except (TypeError, ValueError) as err:
-        raise ValueError(f"{map_yaml}: resolution and thresholds must be numbers ({err})") from err
-    if not (res > 0 and math.isfinite(res)):
-        raise ValueError(f"{map_yaml}: resolution must be > 0 metres/pixel, got {meta['resolution']!r}")
+        raise DatasetError(f"{map_yaml}: resolution and thresholds must be numbers ({err})") from err
+    lo, hi = RESOLUTION_RANGE
+    if not (math.isfinite(res) and lo <= res <= hi):
+        raise DatasetError(f"{map_yaml}: resolution must be in [{lo}, {hi}] metres/pixel, got "
+                           f"{meta['resolution']!r}")
     if not (0.0 <= free_t < occ_t <= 1.0):
-        raise ValueError(f"{map_yaml}: need 0 <= free_thresh < occupied_thresh <= 1, got "
+        raise DatasetError(f"{map_yaml}: need 0 <= free_thresh < occupied_thresh <= 1, got "
                          f"free_thresh={free_t}, occupied_thresh={occ_t}")
     origin = meta["origin"]
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
-        raise ValueError(f"{map_yaml}: origin must be [x, y, yaw], got {origin!r}")
+        raise DatasetError(f"{map_yaml}: origin must be [x, y, yaw], got {origin!r}")
     try:
         origin = tuple(float(v) for v in origin)
     except (TypeError, ValueError) as err:
-        raise ValueError(f"{map_yaml}: origin must be three numbers, got {meta['origin']!r}") from err
+        raise DatasetError(f"{map_yaml}: origin must be three numbers, got {meta['origin']!r}") from err
+    if not all(math.isfinite(v) for v in origin):
+        raise DatasetError(f"{map_yaml}: origin must be three finite numbers [x, y, yaw], got "
+                           f"{meta['origin']!r}")
     negate = meta["negate"]
     if negate not in (0, 1, True, False):
-        raise ValueError(f"{map_yaml}: negate must be 0 or 1, got {negate!r}")
+        raise DatasetError(f"{map_yaml}: negate must be 0 or 1, got {negate!r}")
     mode = str(meta.get("mode", "trinary"))
     if mode not in ("trinary", "scale", "raw"):
-        raise ValueError(f"{map_yaml}: mode must be trinary, scale or raw, got {mode!r}")
+        raise DatasetError(f"{map_yaml}: mode must be trinary, scale or raw, got {mode!r}")
     image_path = Path(str(meta["image"]))
     if not image_path.is_absolute():
         image_path = map_yaml.parent / image_path
@@ -95,6 +96,7 @@ def read_ros_map(map_yaml) -> GridMap:
         raise FileNotFoundError(f"{map_yaml}: map image not found: {image_path}")
     try:
         with Image.open(image_path) as img:
+            check_map_cells(img.height, img.width, f"map image {image_path}", max_cells)
             img.load()
             if img.mode in ("RGB", "RGBA", "P", "LA"):
                 img = img.convert("RGB")
@@ -102,10 +104,12 @@ def read_ros_map(map_yaml) -> GridMap:
             else:
                 pix = np.asarray(img.convert("L") if img.mode not in ("L", "I", "I;16") else img,
                                  dtype=np.float64)
-    except (UnidentifiedImageError, OSError) as err:
-        raise ValueError(f"cannot read map image {image_path}: {err}") from err
+    except (UnidentifiedImageError, OSError, Image.DecompressionBombError, ValueError) as err:
+        if isinstance(err, DatasetError):
+            raise
+        raise DatasetError(f"cannot read map image {image_path}: {err}") from None
     if pix.ndim != 2 or pix.size == 0:
-        raise ValueError(f"map image {image_path} must be a non-empty 2-D image, got {pix.shape}")
+        raise DatasetError(f"map image {image_path} must be a non-empty 2-D image, got {pix.shape}")
     state = np.zeros(pix.shape, dtype=np.int8)
     if mode == "raw":
         p = pix / 100.0
@@ -151,22 +155,34 @@ def read_places_csv(places_csv) -> dict[str, np.ndarray]:
     places_csv = Path(places_csv)
     if not places_csv.exists():
         raise FileNotFoundError(f"places CSV not found: {places_csv}")
-    with places_csv.open(newline="") as fh:
+    try:
+        text = places_csv.read_text(encoding="utf-8-sig")  # a BOM (Excel) is fine
+    except UnicodeDecodeError as err:
+        raise DatasetError(f"{places_csv}: not a text CSV file (byte {err.start}: "
+                           f"{err.object[err.start:err.start + 1]!r} is not UTF-8)") from None
+    if "\x00" in text:
+        raise DatasetError(f"{places_csv}: not a text CSV file (it contains NUL bytes)")
+    with io.StringIO(text, newline="") as fh:
         reader = csv.DictReader(fh)
         fields = [f.strip() for f in (reader.fieldnames or [])]
         missing = [k for k in ("x", "y", "label") if k not in fields]
         if missing:
-            raise ValueError(f"{places_csv}: header must contain x, y, label (optional theta); "
+            raise DatasetError(f"{places_csv}: header must contain x, y, label (optional theta); "
                              f"missing {missing}, found {fields}")
         xs, ys, th, labels = [], [], [], []
         for line, row in enumerate(reader, start=2):
             row = {k.strip(): v for k, v in row.items() if k is not None}
             try:
-                xs.append(float(row["x"]))
-                ys.append(float(row["y"]))
-                th.append(float(row["theta"]) if row.get("theta") not in (None, "") else 0.0)
+                vals = (float(row["x"]), float(row["y"]),
+                        float(row["theta"]) if row.get("theta") not in (None, "") else 0.0)
             except (TypeError, ValueError) as err:
-                raise ValueError(f"{places_csv}:{line}: x, y, theta must be numbers ({err})") from err
+                raise DatasetError(f"{places_csv}:{line}: x, y, theta must be numbers ({err})") from None
+            if not all(math.isfinite(v) for v in vals):
+                raise DatasetError(f"{places_csv}:{line}: x, y, theta must be finite, got "
+                                   f"{row['x']}, {row['y']}, {row.get('theta')}")
+            xs.append(vals[0])
+            ys.append(vals[1])
+            th.append(vals[2])
             labels.append((row.get("label") or "").strip())
     return {"x": np.asarray(xs, float), "y": np.asarray(ys, float), "theta": np.asarray(th, float),
             "label": np.asarray(labels, dtype=str)}
@@ -201,17 +217,17 @@ def read_rooms_json(path) -> list[dict]:
     try:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from err
+        raise DatasetError(f"{path}: not valid JSON ({err})") from err
     rooms = data.get("rooms") if isinstance(data, dict) else data
     if not isinstance(rooms, list):
-        raise ValueError(f"{path}: expected {{'rooms': [...]}} or a list of rooms")  # noqa: TRY004
+        raise DatasetError(f"{path}: expected {{'rooms': [...]}} or a list of rooms")  # noqa: TRY004
     out = []
     for i, r in enumerate(rooms):
         if not isinstance(r, dict) or "category" not in r or "polygon" not in r:
-            raise ValueError(f"{path}: rooms[{i}] needs 'category' and 'polygon'")
+            raise DatasetError(f"{path}: rooms[{i}] needs 'category' and 'polygon'")
         poly = np.asarray(r["polygon"], dtype=float)
         if poly.ndim != 2 or poly.shape[1] != 2 or poly.shape[0] < 3:
-            raise ValueError(f"{path}: rooms[{i}].polygon must be >= 3 [x, y] points, "
+            raise DatasetError(f"{path}: rooms[{i}].polygon must be >= 3 [x, y] points, "
                              f"got shape {poly.shape}")
         out.append({"id": int(r.get("id", i)), "category": str(r["category"]), "polygon": poly})
     return out
