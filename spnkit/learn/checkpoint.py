@@ -1,9 +1,14 @@
-"""Checkpoints of a training run: parameters + training state (JSON + npz, no pickle).
+"""Checkpoints of a training run: parameters + training state (npz with JSON, no pickle).
 
-A checkpoint is a directory holding ``state.npz`` (network parameters, hard-EM
-count accumulators, Adam moments) and ``state.json`` (method, update count, RNG
-state, history), plus ``model`` saved by ``net.save`` when the network has it.
-Files are written to a temporary name and moved into place (atomic).
+A checkpoint is a directory. The whole state lives in one file, ``state.npz``
+(network parameters, hard-EM count accumulators, Adam moments and, as the JSON
+text array ``meta``, the method, update count, RNG state and history), written
+atomically (:func:`spnkit.io.atomic_open`): a crash at any point leaves either the
+previous checkpoint or the new one, never a mix, so resuming equals an
+uninterrupted run. ``state.json`` (a readable copy of ``meta``) and ``model`` (the
+network, ``net.save``) are written after it for people and tools; they are never
+read back to resume. Checkpoints written before ``meta`` existed (``state.json`` +
+``state.npz``) still load.
 """
 
 from __future__ import annotations
@@ -11,11 +16,11 @@ from __future__ import annotations
 import json
 import logging
 import os
-import tempfile
 from typing import Any
 
 import numpy as np
 
+from ..io import atomic_open, check_output_dir
 from . import _netops
 from .history import FitHistory
 
@@ -27,23 +32,11 @@ FORMAT = "spnkit-fit-checkpoint"
 VERSION = 1
 
 
-def _atomic_write(path: str, write) -> None:
-    d = os.path.dirname(path) or "."
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.splitext(path)[1])
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def save_state(directory: str | os.PathLike, net: Any, method: str, state: dict,
                rng: np.random.Generator, history: FitHistory) -> None:
-    """Write a checkpoint of the current training run into ``directory``."""
+    """Write a checkpoint of the current training run into ``directory`` (one atomic file)."""
     directory = os.fspath(directory)
-    os.makedirs(directory, exist_ok=True)
+    check_output_dir(directory, "checkpoint directory")
     arrays = {"param_" + k: np.asarray(v) for k, v in _netops.get_params(net).items()}
     if state.get("accum") is not None:
         arrays["accum"] = np.asarray(state["accum"])
@@ -52,23 +45,16 @@ def save_state(directory: str | os.PathLike, net: Any, method: str, state: dict,
     if adam is not None:
         arrays["adam_m"], arrays["adam_v"] = adam["m"], adam["v"]
         adam_meta = {k: adam[k] for k in ("t", "lr", "betas", "eps")}
-
-    def write_npz(tmp: str) -> None:
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
-
-    _atomic_write(os.path.join(directory, "state.npz"), write_npz)
     meta = {
         "format": FORMAT, "version": VERSION, "method": method,
         "iteration": int(state["iteration"]), "rng": rng.bit_generator.state,
         "adam": adam_meta, "history": history.to_dict(),
     }
-
-    def write_json(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            json.dump(meta, f)
-
-    _atomic_write(os.path.join(directory, "state.json"), write_json)
+    text = json.dumps(meta)
+    with atomic_open(os.path.join(directory, "state.npz"), "wb") as fh:
+        np.savez(fh, meta=np.asarray(text), **arrays)
+    with atomic_open(os.path.join(directory, "state.json"), "w") as fh:
+        fh.write(text)
     if hasattr(net, "save"):
         try:
             net.save(os.path.join(directory, "model"))
@@ -79,19 +65,25 @@ def save_state(directory: str | os.PathLike, net: Any, method: str, state: dict,
 def load_state(directory: str | os.PathLike) -> dict | None:
     """Read a checkpoint directory; None if it holds no checkpoint yet."""
     directory = os.fspath(directory)
-    jpath = os.path.join(directory, "state.json")
-    if not os.path.exists(jpath):
+    npath = os.path.join(directory, "state.npz")
+    if not os.path.exists(npath):
         return None
     try:
-        with open(jpath) as f:
-            meta = json.load(f)
-        with np.load(os.path.join(directory, "state.npz")) as z:
+        with np.load(npath, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, KeyError) as exc:
-        raise ValueError(f"checkpoint {directory!r}: unreadable ({exc})") from exc
-    if meta.get("format") != FORMAT or int(meta.get("version", 0)) > VERSION:
+        if "meta" in arrays:
+            meta = json.loads(str(arrays.pop("meta")))
+        else:  # legacy layout: the JSON half in its own file
+            with open(os.path.join(directory, "state.json")) as f:
+                meta = json.load(f)
+    except Exception as exc:  # noqa: BLE001 - zip, zlib, JSON, missing file: unreadable
+        raise ValueError(f"checkpoint {directory!r}: unreadable ({type(exc).__name__}: "
+                         f"{exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT or \
+            int(meta.get("version", 0)) > VERSION:
+        got = (meta.get("format"), meta.get("version")) if isinstance(meta, dict) else meta
         raise ValueError(f"checkpoint {directory!r}: expected format {FORMAT} version <= "
-                         f"{VERSION}, got {meta.get('format')!r} {meta.get('version')!r}")
+                         f"{VERSION}, got {got!r}")
     adam = None
     if meta["adam"] is not None:
         adam = dict(meta["adam"], m=arrays["adam_m"], v=arrays["adam_v"])
