@@ -38,6 +38,13 @@ def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> 
                 continue
             for entry in got.values():
                 extra.setdefault(entry.plugin, {}).setdefault(hook, []).append(entry.name)
+    problems = reg.problems + [c for c in collect_conflicts(reg)]
+    if getattr(args, "check", False):
+        for p in problems:
+            print(f"problem: {p}")
+        print(f"{len(problems)} problem(s) with {len(reg.plugins)} plugin(s)" if problems
+              else f"no problems ({len(reg.plugins)} plugins)")
+        return 1 if problems else 0
     if args.json:
         data = [{"name": i.name, "module": i.module, "status": i.status, "error": i.error,
                  "registered": {**i.registered, **extra.get(i.name, {})}}
@@ -52,7 +59,27 @@ def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> 
             print(f"    {cat.replace('_', ' ')}: {', '.join(names)}")
         for hook, names in extra.get(info.name, {}).items():
             print(f"    {hook}: {', '.join(sorted(names))}")
+    for p in problems:
+        if not p.startswith("plugin "):  # failures are shown with their plugin above
+            print(f"conflict: {p}")
     return 0
+
+
+def collect_conflicts(reg: Registry) -> list[str]:
+    """Ambiguous names of the plugin-defined hooks (one sentence each)."""
+    import warnings
+
+    out = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for hook in reg.plugin_hooks():
+            try:
+                table = reg.collect(hook)
+            except Exception as exc:  # noqa: BLE001 - listing must not fail
+                out.append(f"{hook}: {exc}")
+                continue
+            out.extend(str(table.conflict_error(k)) for k in table.ambiguous)
+    return out
 
 
 def _cmd_tasks(args: argparse.Namespace, registry: Registry | None = None) -> int:
@@ -128,6 +155,8 @@ def add_plugin_commands(subparsers: Any, registry: Registry | None = None) -> No
     """Add ``plugins``, ``tasks``, ``build`` and every plugin-registered sub-command."""
     p = subparsers.add_parser("plugins", help="list plugins and what each registers")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--check", action="store_true",
+                   help="list problems only (failed plugins, name clashes); exit 1 if any")
     p.set_defaults(func=lambda a: _cmd_plugins(a, registry))
     p = subparsers.add_parser("tasks", help="list registered tasks and their options")
     p.add_argument("--json", action="store_true", help="machine-readable output")

@@ -6,10 +6,16 @@ manager (entry points of group ``spnkit`` plus any plugin objects given), and
 leaf kinds, generators, partitions, tasks and CLI commands. :func:`get_registry`
 caches the default registry; :func:`reset_registry` drops that cache (tests).
 
-Failure isolation: a plugin that cannot be imported, fails hook validation, or
-raises inside a registration hook is recorded as failed (a
-:class:`PluginFailureWarning` is emitted naming it) and none of its registrations
-are kept; the other plugins load normally.
+Failure isolation: a plugin that cannot be imported (any exception, ``SystemExit``
+included; ``KeyboardInterrupt`` aside), fails hook validation, or raises inside a
+registration hook is recorded as failed (a :class:`PluginFailureWarning` is
+emitted naming it) and none of its registrations are kept; the other plugins load
+normally. A name registered by two third-party plugins is ambiguous: it is left
+out of the table and raises :class:`PluginConflictError` (naming both) only when
+used. Names of built-in and first-party plugins (spnkit's own distribution)
+cannot be shadowed by a third party: its entry is ignored and reported. Nothing
+falls back silently: without installed entry points there are no plugins (a
+broken install shows). :attr:`Registry.problems` lists every problem.
 """
 
 from __future__ import annotations
@@ -34,12 +40,14 @@ __all__ = [
     "PartitionKind",
     "PluginConflictError",
     "PluginFailureWarning",
+    "NameTable",
     "PluginInfo",
     "Registered",
     "Registry",
     "SpnkitPluginManager",
     "get_plugin_manager",
     "get_registry",
+    "is_first_party",
     "make_registry",
     "reset_registry",
 ]
@@ -164,30 +172,7 @@ def get_plugin_manager(
     pm = SpnkitPluginManager()
     pm.add_hookspecs(hookspecs)
     if load_entry_points:
-        eps = sorted(
-            metadata.entry_points(group=ENTRY_POINT_GROUP),
-            key=lambda ep: (ep.name != BUILTINS_NAME, ep.name),
-        )
-        seen: dict[str, str] = {}
-        for ep in eps:
-            if ep.name in seen:
-                if seen[ep.name] != ep.value:  # two packages chose the same plugin name
-                    pm.fail(f"{ep.name} ({ep.value})", f"entry point name {ep.name!r} is used by both "
-                            f"{seen[ep.name]!r} and {ep.value!r}; only the first is loaded")
-                continue  # else: the same distribution visible twice on sys.path
-            seen[ep.name] = ep.value
-            try:
-                module = ep.load()
-            except Exception as exc:  # noqa: BLE001 - report any import failure by name
-                pm.modules[ep.name] = ep.value
-                pm.fail(ep.name, f"could not import {ep.value}: {_describe_error(exc)}")
-                continue
-            _register(pm, ep.name, module)
-        if pm.get_plugin(BUILTINS_NAME) is None and BUILTINS_NAME not in pm.load_failures:
-            # Running from a source tree without installed metadata: still load built-ins.
-            from . import builtins as _builtins
-
-            _register(pm, BUILTINS_NAME, _builtins)
+        _load_entry_points(pm)
     for item in plugins:
         name, obj = item if isinstance(item, tuple) else (None, item)
         _register(pm, name or _module_name(obj), obj)
@@ -211,10 +196,57 @@ def get_plugin_manager(
     return pm
 
 
+def first_party_packages() -> frozenset[str]:
+    """Top-level packages of the distribution that ships spnkit (e.g. spnkit, spnkit_dgsm)."""
+    global _FIRST_PARTY
+    if _FIRST_PARTY is None:
+        try:
+            dist_of = metadata.packages_distributions()
+            dists = set(dist_of.get("spnkit", []))
+            _FIRST_PARTY = frozenset(p for p, ds in dist_of.items() if dists & set(ds)) | {
+                "spnkit"}
+        except Exception:  # noqa: BLE001 - broken metadata: only spnkit itself
+            _FIRST_PARTY = frozenset({"spnkit"})
+    return _FIRST_PARTY
+
+
+_FIRST_PARTY: frozenset[str] | None = None
+
+
+def is_first_party(module: str) -> bool:
+    """True for plugins living in the packages of spnkit's own distribution."""
+    return module.split(".", 1)[0] in first_party_packages()
+
+
+def _load_entry_points(pm: SpnkitPluginManager) -> None:
+    eps = sorted(metadata.entry_points(group=ENTRY_POINT_GROUP),
+                 key=lambda ep: (not is_first_party(ep.value), ep.name != BUILTINS_NAME,
+                                 ep.name, ep.value))
+    seen: dict[str, str] = {}
+    for ep in eps:
+        if ep.name in seen:
+            if seen[ep.name] != ep.value:  # two packages chose the same plugin name
+                owner = "reserved by spnkit's own plugin" if is_first_party(seen[ep.name]) \
+                    else "already used by"
+                pm.fail(f"{ep.name} ({ep.value})", f"entry point name {ep.name!r} is {owner} "
+                        f"{seen[ep.name]!r}; {ep.value!r} is not loaded (rename its entry point)")
+            continue  # else: the same distribution visible twice on sys.path
+        seen[ep.name] = ep.value
+        pm.modules[ep.name] = ep.value
+        try:
+            module = ep.load()
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - SystemExit too: name the plugin
+            pm.fail(ep.name, f"could not import {ep.value}: {_describe_error(exc)}")
+            continue
+        _register(pm, ep.name, module)
+
+
 def _register(pm: SpnkitPluginManager, name: str, obj: Any) -> None:
     try:
         pm.register(obj, name=name)
-        pm.modules[name] = _module_name(obj)
+        pm.modules.setdefault(name, _module_name(obj))
     except Exception as exc:  # noqa: BLE001 - validation errors, duplicates
         pm.fail(name, _describe_error(exc))
 
@@ -302,6 +334,28 @@ def _make_register(category: str, plugin: str, staging: dict[str, Any]) -> Calla
     return register
 
 
+class NameTable(dict):
+    """A category's names -> entries; an ambiguous name (registered by two third-party
+    plugins) is left out and raises :class:`PluginConflictError` when it is looked up."""
+
+    def __init__(self, noun: str) -> None:
+        super().__init__()
+        self.noun = noun
+        self.ambiguous: dict[str, list[str]] = {}
+
+    def conflict_error(self, key: str) -> PluginConflictError:
+        who = self.ambiguous[key]
+        return PluginConflictError(f"{self.noun} {key!r} is registered by both plugins "
+                                   f"{who[0]!r} and {who[1]!r}" +
+                                   (f" (and {', '.join(map(repr, who[2:]))})" if who[2:] else "")
+                                   + "; uninstall one of them to use the name")
+
+    def __missing__(self, key: str) -> Any:
+        if key in self.ambiguous:
+            raise self.conflict_error(key)
+        raise KeyError(key)
+
+
 class Registry:
     """What the loaded plugins registered: leaf kinds, generators, partitions, tasks, CLI.
 
@@ -316,13 +370,15 @@ class Registry:
             raise ValueError(f'on_conflict: expected "raise" or "report", got {on_conflict!r}')
         self.pm = pm
         self.on_conflict = on_conflict
-        self.leaf_kinds: dict[str, LeafKind] = {}
-        self.generators: dict[str, GeneratorKind] = {}
-        self.partitions: dict[str, PartitionKind] = {}
-        self.tasks: dict[str, Any] = {}
+        self.leaf_kinds: NameTable = NameTable("leaf kind")
+        self.generators: NameTable = NameTable("generator")
+        self.partitions: NameTable = NameTable("partition")
+        self.tasks: NameTable = NameTable("task")
         self.task_plugins: dict[str, str] = {}
-        self.cli_commands: dict[str, CliCommand] = {}
+        self.cli_commands: NameTable = NameTable("CLI command")
         self.plugins: dict[str, PluginInfo] = {}
+        #: name clashes and refused shadowing, one sentence each (``spnkit plugins --check``)
+        self.conflicts: list[str] = []
         for name, error in pm.load_failures.items():
             self.plugins[name] = PluginInfo(name, pm.modules.get(name, "?"), "failed", error)
         self._run_registration()
@@ -351,26 +407,49 @@ class Registry:
                     raise
                 self._mark_failed(info, str(exc))
                 continue
-            except Exception as exc:  # noqa: BLE001 - isolate a broken plugin
+            except KeyboardInterrupt:
+                raise
+            except BaseException as exc:  # noqa: BLE001 - isolate a broken plugin (SystemExit too)
                 self._mark_failed(info, _describe_error(exc))
                 continue
             info.registered = {cat: sorted(d) for cat, d in staged.items() if d}
             self.plugins[name] = info
 
     def _commit(self, plugin: str, staged: dict[str, dict[str, Any]]) -> None:
+        module = self.pm.modules.get(plugin, "")
         for cat, entries in staged.items():
             table = getattr(self, cat)
-            noun = _CATEGORIES[cat][1]
-            for key in entries:
-                if key in table:
-                    other = self.task_plugins[key] if cat == "tasks" else table[key].plugin
-                    raise PluginConflictError(
-                        f"{noun} {key!r} is registered by both plugins {other!r} and {plugin!r}"
-                    )
-        for cat, entries in staged.items():
-            getattr(self, cat).update(entries)
+            for key in list(entries):
+                if key in table.ambiguous:
+                    table.ambiguous[key].append(plugin)
+                    del entries[key]
+                elif key in table:
+                    self._clash(cat, table, key, plugin, module, entries)
+            table.update(entries)
             if cat == "tasks":
                 self.task_plugins.update({k: plugin for k in entries})
+
+    def _clash(self, cat: str, table: NameTable, key: str, plugin: str, module: str,
+               entries: dict[str, Any]) -> None:
+        """``key`` of ``cat`` is already registered: protect first-party names, else mark
+        the name ambiguous (``on_conflict="raise"``) or keep the first (``"report"``)."""
+        other = self.plugin_of(cat, key)
+        del entries[key]
+        if is_first_party(self.pm.modules.get(other, "")) and not is_first_party(module):
+            self.conflicts.append(
+                f"{table.noun} {key!r} of plugin {plugin!r} is ignored: the name belongs to "
+                f"{other!r} (built-in and first-party names cannot be shadowed)")
+            return
+        if self.on_conflict == "report":
+            self.conflicts.append(f"{table.noun} {key!r} is registered by both plugins "
+                                  f"{other!r} and {plugin!r}; {other!r} is used")
+            return
+        del table[key]
+        if cat == "tasks":
+            self.task_plugins.pop(key, None)
+        table.ambiguous[key] = [other, plugin]
+        self.conflicts.append(str(table.conflict_error(key)).replace(
+            "; uninstall", " (using it raises an error); uninstall"))
 
     def _mark_failed(self, info: PluginInfo, error: str) -> None:
         info.status, info.error, info.registered = "failed", error, {}
@@ -386,16 +465,20 @@ class Registry:
         """Run a registration hook added by a plugin (``spnkit_hookspecs``).
 
         Every implementation is called with a ``register(name, obj)`` callback; the
-        result maps names to :class:`Registered` (object + plugin). A failing plugin
-        is skipped with a warning; a name registered twice raises
-        :class:`PluginError` naming both plugins.
+        result (a :class:`NameTable`) maps names to :class:`Registered` (object +
+        plugin). The rules of the built-in categories apply: a failing plugin is
+        skipped with a warning; a first-party name cannot be shadowed; a name
+        registered by two third-party plugins raises :class:`PluginConflictError`
+        naming both when it is looked up.
         """
         hook = getattr(self.pm.hook, hook_name, None)
         if hook is None:
             raise PluginError(f"no hook named {hook_name!r} (is the plugin defining it loaded?)")
-        out: dict[str, Registered] = {}
+        out = NameTable(hook_name)
         impls = sorted(hook.get_hookimpls(), key=lambda i: self._plugin_order(i.plugin_name))
         for impl in impls:
+            if self.plugins.get(impl.plugin_name, PluginInfo("", "")).status == "failed":
+                continue
             staged: dict[str, Registered] = {}
 
             def register(name: str, obj: Any, _p: str = impl.plugin_name,
@@ -407,7 +490,9 @@ class Registry:
 
             try:
                 impl.function(*[register for _ in impl.argnames])
-            except Exception as exc:  # noqa: BLE001
+            except KeyboardInterrupt:
+                raise
+            except BaseException as exc:  # noqa: BLE001 - SystemExit too: name the plugin
                 warnings.warn(
                     f"spnkit plugin {impl.plugin_name!r} failed in {hook_name}: "
                     f"{_describe_error(exc)}",
@@ -415,14 +500,22 @@ class Registry:
                     stacklevel=2,
                 )
                 continue
-            for key, entry in staged.items():
-                if key in out:
-                    raise PluginConflictError(
-                        f"{key!r} ({hook_name}) is registered by both plugins "
-                        f"{out[key].plugin!r} and {entry.plugin!r}"
-                    )
-            out.update(staged)
+            self._merge_collected(out, staged, impl.plugin_name)
         return out
+
+    def _merge_collected(self, out: NameTable, staged: dict[str, Registered],
+                         plugin: str) -> None:
+        module = self.pm.modules.get(plugin, "")
+        for key, entry in staged.items():
+            if key in out.ambiguous:
+                out.ambiguous[key].append(plugin)
+            elif key not in out:
+                out[key] = entry
+            elif is_first_party(self.pm.modules.get(out[key].plugin, "")) and \
+                    not is_first_party(module):
+                continue  # a first-party name cannot be shadowed
+            else:
+                out.ambiguous[key] = [out.pop(key).plugin, plugin]
 
     def plugin_hooks(self) -> list[str]:
         """Names of the registration hooks added by plugins (``spnkit_hookspecs``)."""
@@ -442,6 +535,8 @@ class Registry:
         table = getattr(self, category)
         if isinstance(name, str) and name in table:
             return table[name]
+        if isinstance(name, str) and name in table.ambiguous:
+            raise table.conflict_error(name)
         noun = _CATEGORIES[category][1]
         from .dsl.schema import fmt_value
 
@@ -455,6 +550,12 @@ class Registry:
         if category == "tasks":
             return self.task_plugins[name]
         return getattr(self, category)[name].plugin
+
+    @property
+    def problems(self) -> list[str]:
+        """Everything wrong with the installed plugins: failures, clashes, refused shadowing."""
+        out = [f"plugin {n!r} failed: {e}" for n, e in self.failed.items()]
+        return out + list(self.conflicts)
 
     @property
     def failed(self) -> dict[str, str]:

@@ -88,20 +88,15 @@ def completion_baselines(registry: Any = None) -> dict[str, CompletionEntry]:
     """All completion baselines registered through the hook, by name.
 
     ``registry`` is a :class:`spnkit.plugins.Registry` (default: the cached
-    :func:`spnkit.plugins.get_registry`). If the DGSM hook is not loaded there (e.g. a
-    source tree without installed entry points), the built-in baselines plugin is
-    loaded on its own.
+    :func:`spnkit.plugins.get_registry`). No silent fallback: without the DGSM hook
+    (a broken install) this raises :class:`PluginError`; a name two third-party
+    plugins register raises :class:`spnkit.plugins.PluginConflictError` when looked up.
     """
     from spnkit import plugins
 
     reg = registry if registry is not None else plugins.get_registry()
-    try:
-        found = reg.collect(HOOK)
-    except PluginError:
-        if registry is not None:
-            raise
-        from . import plugin as builtin
-
-        reg = plugins.make_registry([("dgsm_baselines", builtin)], load_entry_points=False)
-        found = reg.collect(HOOK)
-    return {name: _normalise(name, r.obj, r.plugin) for name, r in found.items()}
+    found = reg.collect(HOOK)
+    out = plugins.NameTable("completion baseline")
+    out.ambiguous = found.ambiguous
+    out.update({name: _normalise(name, r.obj, r.plugin) for name, r in found.items()})
+    return out

@@ -23,26 +23,36 @@ from spnkit.plugins import (
 from .helpers import BrokenPlugin, GeneratorPlugin, registry
 
 
-def test_duplicate_name_error_names_both_plugins():
+def test_duplicate_name_raises_only_when_used_naming_both_plugins():
+    reg = registry(("first", GeneratorPlugin("chain")), ("second", GeneratorPlugin("chain")),
+                   ("other", GeneratorPlugin("links")))
+    assert sorted(reg.generators) == ["dense", "explicit", "links", "naive_bayes", "ratspn"]
     with pytest.raises(PluginConflictError) as e:
-        registry(("first", GeneratorPlugin("chain")), ("second", GeneratorPlugin("chain")))
-    assert str(e.value) == (
-        "generator 'chain' is registered by both plugins 'first' and 'second'")
+        reg.lookup("generators", "chain", "blocks[0].generator.kind")
+    assert str(e.value) == ("generator 'chain' is registered by both plugins 'first' and "
+                            "'second'; uninstall one of them to use the name")
     assert isinstance(e.value, PluginError)
+    with pytest.raises(PluginConflictError):
+        reg.generators["chain"]
+    assert reg.problems == ["generator 'chain' is registered by both plugins 'first' and "
+                            "'second' (using it raises an error); uninstall one of them to "
+                            "use the name"]
+    assert reg.lookup("generators", "links", "x").plugin == "other"  # others unaffected
 
 
-def test_duplicate_of_a_builtin_names_builtins():
-    with pytest.raises(PluginConflictError, match="'dense' is registered by both plugins "
-                       "'builtins' and 'mine'"):
-        registry(("mine", GeneratorPlugin("dense")))
+def test_a_builtin_name_cannot_be_shadowed():
+    reg = registry(("mine", GeneratorPlugin("dense")))
+    assert reg.generators["dense"].plugin == "builtins"
+    assert reg.problems == ["generator 'dense' of plugin 'mine' is ignored: the name belongs "
+                            "to 'builtins' (built-in and first-party names cannot be shadowed)"]
 
 
-def test_conflict_can_be_reported_instead_of_raised():
-    with pytest.warns(PluginFailureWarning, match="second"):
-        reg = registry(("first", GeneratorPlugin("chain")), ("second", GeneratorPlugin("chain")),
-                       on_conflict="report")
-    assert reg.plugins["second"].status == "failed"
+def test_conflict_can_be_reported_keeping_the_first():
+    reg = registry(("first", GeneratorPlugin("chain")), ("second", GeneratorPlugin("chain")),
+                   on_conflict="report")
     assert reg.generators["chain"].plugin == "first"
+    assert reg.problems == ["generator 'chain' is registered by both plugins 'first' and "
+                            "'second'; 'first' is used"]
 
 
 def test_failing_plugin_is_reported_by_name_and_others_still_load():
@@ -105,8 +115,10 @@ def test_plugin_defined_hookspecs_are_added_and_collected():
     got = reg.collect("spnkit_test_register_widgets")
     assert got["w1"].obj == 42 and got["w1"].plugin == "user"
     reg2 = registry(("user", User()), ("clash", Clash()), ("host", Host()))
+    got2 = reg2.collect("spnkit_test_register_widgets")  # the clash raises only when used
+    assert list(got2) == []
     with pytest.raises(PluginConflictError, match="'user' and 'clash'"):
-        reg2.collect("spnkit_test_register_widgets")
+        got2["w1"]
     with pytest.raises(PluginError, match="no hook named"):
         reg.collect("spnkit_nope")
 
@@ -155,8 +167,9 @@ def test_two_packages_with_the_same_plugin_name_are_reported(monkeypatch):
            metadata.EntryPoint("dup", "spnkit_dgsm.plugin", "spnkit"),
            metadata.EntryPoint("dup", "other_pkg.plugin", "spnkit")]
     monkeypatch.setattr(metadata, "entry_points", lambda group: eps)
-    with pytest.warns(PluginFailureWarning, match="used by both 'spnkit_dgsm.plugin' and "
-                      "'other_pkg.plugin'"):
+    with pytest.warns(PluginFailureWarning, match="entry point name 'dup' is reserved by "
+                      "spnkit's own plugin 'spnkit_dgsm.plugin'; 'other_pkg.plugin' is not "
+                      "loaded"):
         reg = make_registry()
     assert reg.plugins["dup"].status == "ok" and "polar_views" in reg.partitions
     assert reg.plugins["dup (other_pkg.plugin)"].status == "failed"
