@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import check_completion, check_loaded
 from .structure import build_dgsm_network
 
 N_RINGS = 21
@@ -156,7 +157,7 @@ class DGSM:
         self.init = init
         self.refine_iter = refine_iter
         self.class_prior = class_prior
-        self.completion = completion
+        self.completion = check_completion(completion)
         self.verbose = verbose
 
     # ------------------------------------------------------------------ params
@@ -229,6 +230,7 @@ class DGSM:
             raise ValueError(
                 f"class_prior: expected 'train' or 'uniform', got {self.class_prior!r}"
             )
+        check_completion(self.completion)
         grids = check_polar(polar, allow_missing=True)
         labels = np.asarray(labels).astype(str)
         if labels.shape != (grids.shape[0],):
@@ -440,6 +442,7 @@ class DGSM:
         model.history_ = list(meta.get("history", []))
         model.n_train_ = int(meta.get("n_train", 0))
         model.train_log_likelihood_ = np.asarray(meta.get("train_log_likelihood", []))
+        check_loaded(model, path)
         return model
 
 

@@ -260,7 +260,8 @@ def build_network(spec: NetworkSpec, seed: int | None = None, registry: Any = No
         if bs.partition is not None:
             part_entry = registry.lookup("partitions", bs.partition.kind,
                                          f"{bs.partition.path}.kind")
-        context = BuildContext(registry, bs.generator.path, name_to_var)
+        context = BuildContext(registry, bs.generator.path, name_to_var,
+                               {v.index: v.num_states for v in variables})
         wants_ctx = _wants_context(gen.generate)
         estimate = getattr(gen.generate, "estimate_size", None)
         class_keys: Sequence[int | None] = range(n_classes) if bs.per_class else (None,)

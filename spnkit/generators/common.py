@@ -127,10 +127,13 @@ class BuildContext:
     """Extra information for generators that ask for it (a ``context`` parameter).
 
     ``registry`` (the plugin registry), ``path`` (the config key path of the
-    generator table, for error messages) and ``variables`` (variable name -> index).
+    generator table, for error messages), ``variables`` (variable name -> index) and
+    ``states`` (variable index -> declared number of states, ``None`` if real-valued).
     """
 
-    def __init__(self, registry: Any, path: str, variables: dict[str, int]) -> None:
+    def __init__(self, registry: Any, path: str, variables: dict[str, int],
+                 states: dict[int, int | None] | None = None) -> None:
         self.registry = registry
         self.path = path
         self.variables = variables
+        self.states = states or {}

@@ -141,7 +141,26 @@ def _leaf(kind: Any, table: dict, p: str, inputs: Sequence[InputGroup],
     else:
         raise ConfigError(f"{vp}: expected a variable name or input position, got "
                           f"{fmt_value(var)}")
+    _check_states(params, context.states.get(index), p, var)
     try:
         return lk.leaf_class(index, name=table["name"], **params)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{p}: cannot build a {kind} leaf: {exc}") from None
+
+
+def _check_states(params: dict, declared: int | None, p: str, var: Any) -> None:
+    """A leaf's states must fit its variable's declared ``states``."""
+    if declared is None:
+        return
+    state = params.get("state")
+    if isinstance(state, int) and not isinstance(state, bool) and not 0 <= state < declared:
+        raise ConfigError(f"{join_path(p, 'state')}: variable {fmt_value(var)} has {declared} "
+                          f"states (0..{declared - 1}), got {state}")
+    ns = params.get("num_states")
+    if ns is not None and ns != declared:
+        raise ConfigError(f"{join_path(p, 'num_states')}: variable {fmt_value(var)} has "
+                          f"{declared} states, got num_states = {fmt_value(ns)}")
+    probs = params.get("probs")
+    if isinstance(probs, (list, tuple)) and len(probs) != declared:
+        raise ConfigError(f"{join_path(p, 'probs')}: variable {fmt_value(var)} has {declared} "
+                          f"states, got {len(probs)} probabilities")
