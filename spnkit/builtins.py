@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .dsl.schema import Choice, Float, Int, IntList
+from .options import Choice, Float, Int, IntList
 from .generators import (
     DENSE_OPTIONS,
     EXPLICIT_OPTIONS,

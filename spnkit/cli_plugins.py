@@ -21,7 +21,7 @@ __all__ = ["add_plugin_commands", "main"]
 def _registry(args: argparse.Namespace, default: Registry | None) -> Registry:
     if default is not None:
         return default
-    return make_registry(on_conflict="report")
+    return make_registry()  # the rules builds use: clashes shown as they behave
 
 
 def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> int:
@@ -31,14 +31,14 @@ def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> 
         warnings.simplefilter("ignore")
         reg = _registry(args, registry)
         extra: dict[str, dict[str, list[str]]] = {}  # plugin -> plugin-defined hook -> names
-        for hook in reg.plugin_hooks():
+        for hook in _adhoc_hooks(reg):
             try:
                 got = reg.collect(hook)
             except Exception:  # noqa: BLE001, S112 - listing must not fail on a broken plugin
                 continue
             for entry in got.values():
                 extra.setdefault(entry.plugin, {}).setdefault(hook, []).append(entry.name)
-    problems = reg.problems + [c for c in collect_conflicts(reg)]
+    problems = reg.problems + collect_conflicts(reg)
     if getattr(args, "check", False):
         for p in problems:
             print(f"problem: {p}")
@@ -65,14 +65,20 @@ def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> 
     return 0
 
 
+def _adhoc_hooks(reg: Registry) -> list[str]:
+    """Plugin-defined hooks without a declared category (categories are listed already)."""
+    declared = {c.hook for c in reg.categories.values()}
+    return [h for h in reg.plugin_hooks() if h not in declared]
+
+
 def collect_conflicts(reg: Registry) -> list[str]:
-    """Ambiguous names of the plugin-defined hooks (one sentence each)."""
+    """Ambiguous names of the plugin-defined hooks without a category (one sentence each)."""
     import warnings
 
     out = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for hook in reg.plugin_hooks():
+        for hook in _adhoc_hooks(reg):
             try:
                 table = reg.collect(hook)
             except Exception as exc:  # noqa: BLE001 - listing must not fail

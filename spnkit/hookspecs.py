@@ -48,7 +48,7 @@ def spnkit_register_leaf_kinds(register: Register) -> None:
       variable as an *input group* to a generator (e.g. one indicator per state,
       or ``components`` distributions with random parameters). Optional when the
       leaf kind is used in explicit nodes only.
-    - ``options``: ``{key: spnkit.dsl.schema.Option}`` accepted in a variable
+    - ``options``: ``{key: spnkit.options.Option}`` accepted in a variable
       declaration (``[variables.x] leaf = "<name>", <key> = ...``).
     - ``num_states(options) -> int | None`` may be given as a keyword too (the
       number of discrete values, ``None`` for real-valued variables).

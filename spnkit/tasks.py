@@ -1,7 +1,7 @@
 """Tasks: named queries or experiments over a trained model, registered by plugins.
 
 A task has a ``name``, a one-line ``description``, ``options`` (a dict of
-:mod:`spnkit.dsl.schema` options with defaults) and ``run(model, data, **options)``
+:mod:`spnkit.options` options with defaults) and ``run(model, data, **options)``
 returning a result (a dict of plain values/arrays is the convention). Calling the
 task object checks the options first::
 
@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .dsl.schema import Bool, Int, Option, check_options
+from .options import Bool, Int, Option, check_options
 
 __all__ = ["CompleteTask", "LogLikelihoodTask", "SampleTask", "Task"]
 

@@ -28,9 +28,17 @@ import numpy as np
 from spnkit import hookimpl
 from spnkit.dsl.schema import Int
 from spnkit.generators import DENSE_OPTIONS, generate_dense
+from spnkit.plugins import Category
 from spnkit.structure.nodes import Indicator
 
-__all__ = ["CLASS_DEFAULTS", "VIEW_DEFAULTS", "dgsm_config_path", "polar_views"]
+from . import hookspecs as spnkit_hookspecs
+
+__all__ = ["CLASS_DEFAULTS", "VIEW_DEFAULTS", "dgsm_config_path", "polar_views",
+           "spnkit_categories", "spnkit_hookspecs"]
+
+#: DGSM's completion baselines: a plugin category under spnkit's registration rules
+spnkit_categories = [Category("completion_baselines", "spnkit_dgsm_register_completion_baselines",
+                              "completion baseline")]
 
 RINGS, ANGLES, VIEWS = 21, 56, 8
 POLAR_STATES = 3

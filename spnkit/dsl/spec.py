@@ -9,7 +9,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..limits import Limits, get_limits, refuse
-from .schema import Bool, Choice, Int, Str, check_options, fmt_value, join_path
+from ..options import Bool, Choice, Int, Str, check_options, fmt_value, join_path
 
 __all__ = ["BlockSpec", "KindSpec", "NetworkSpec", "RootSpec", "VariableSpec", "check_config"]
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dsl.schema import Choice
+from ..options import Choice
 from ..structure.nodes import Node, Sum
 
 __all__ = ["WEIGHTS_OPTION", "InputGroup", "count_partitions", "distinct_partitions", "make_sum", "random_partition"]

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dsl.schema import Bool, Choice, Int
+from ..options import Bool, Choice, Int
 from ..structure.nodes import Node, Product
 from .common import WEIGHTS_OPTION, InputGroup, count_partitions, distinct_partitions, make_sum
 

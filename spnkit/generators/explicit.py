@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dsl.schema import Anything, fmt_value, join_path
+from ..options import Anything, fmt_value, join_path
 from ..errors import ConfigError
 from ..structure.nodes import Node, Product, Sum
 from .common import BuildContext, InputGroup

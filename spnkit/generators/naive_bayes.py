@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dsl.schema import Int
+from ..options import Int
 from ..structure.nodes import Node, Product
 from .common import WEIGHTS_OPTION, InputGroup, make_sum
 

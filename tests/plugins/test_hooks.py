@@ -10,7 +10,7 @@ import spnkit
 from spnkit import Indicator, Task, hookimpl
 from spnkit.cli_plugins import add_plugin_commands
 from spnkit.dsl import build
-from spnkit.dsl.schema import Int
+from spnkit.options import Int
 from spnkit.testing import naive_joint
 
 from .helpers import registry
@@ -153,3 +153,37 @@ def test_builtin_complete_and_sample_tasks():
     a = reg.tasks["sample"](net, None, n=4, seed=1)["samples"]
     b = reg.tasks["sample"](net, None, n=4, seed=1)["samples"]
     assert np.array_equal(a, b) and a.shape == (4, 3)
+
+
+def test_spnkit_dgsm_register_completion_baselines():
+    """The DGSM category: registered with the others, first-party names protected."""
+    import spnkit.builtins
+    import spnkit_dgsm.baselines.plugin
+    import spnkit_dgsm.plugin
+    from spnkit.plugins import PluginConflictError, make_registry
+    from spnkit_dgsm.baselines.registry import CompletionBaseline, completion_baselines
+
+    def plugin(*names):
+        class P:
+            @hookimpl
+            def spnkit_dgsm_register_completion_baselines(self, register):
+                for n in names:
+                    register(n, CompletionBaseline(dict))
+        return P()
+
+    reg = make_registry([("builtins", spnkit.builtins), ("dgsm", spnkit_dgsm.plugin),
+                         ("dgsm_baselines", spnkit_dgsm.baselines.plugin),
+                         ("one", plugin("mode", "gan")), ("two", plugin("gan"))],
+                        load_entry_points=False)
+    got = completion_baselines(reg)
+    assert sorted(got) == ["knn", "mode"]
+    assert got["mode"].plugin == "dgsm_baselines"
+    assert reg.plugins["one"].registered == {"completion_baselines": ["gan"]}  # "mode" refused
+    with pytest.raises(PluginConflictError, match="completion baseline 'gan' is registered by "
+                                                  "both plugins 'one' and 'two'"):
+        got["gan"]
+    assert reg.problems == [
+        "completion baseline 'mode' of plugin 'one' is ignored: the name belongs to "
+        "'dgsm_baselines' (built-in and first-party names cannot be shadowed)",
+        "completion baseline 'gan' is registered by both plugins 'one' and 'two' (using it "
+        "raises an error); uninstall one of them to use the name"]

@@ -1,5 +1,6 @@
 """Meta-tests: every hook is documented and tested; every built-in option is documented."""
 
+import ast
 import inspect
 import re
 from pathlib import Path
@@ -16,9 +17,33 @@ ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 
 
-def hook_names():
-    return sorted(name for name, fn in inspect.getmembers(hookspecs, inspect.isfunction)
+def _specs(module):
+    return sorted(name for name, fn in inspect.getmembers(module, inspect.isfunction)
                   if name.startswith("spnkit_") and hasattr(fn, "spnkit_spec"))
+
+
+def hook_names():
+    return _specs(hookspecs)
+
+
+def plugin_hook_names():
+    """Hooks first-party plugins define for others (DGSM's completion baselines)."""
+    import spnkit_dgsm.hookspecs
+
+    return _specs(spnkit_dgsm.hookspecs)
+
+
+def _test_functions():
+    names = set()
+    for p in (ROOT / "tests" / "plugins").glob("test_*.py"):
+        names |= {n.name for n in ast.walk(ast.parse(p.read_text()))
+                  if isinstance(n, ast.FunctionDef)}
+    return names
+
+
+def _doc_headings():
+    return set(re.findall(r"^### `(\w+)\(register\)`$", (DOCS / "plugins.md").read_text(),
+                          re.MULTILINE))
 
 
 def test_there_are_hooks_for_the_required_extension_points():
@@ -27,17 +52,22 @@ def test_there_are_hooks_for_the_required_extension_points():
         "spnkit_register_leaf_kinds", "spnkit_register_partitions", "spnkit_register_tasks"]
 
 
-@pytest.mark.parametrize("hook", hook_names())
-def test_every_hook_has_a_docstring_and_a_section_in_the_plugin_docs(hook):
-    assert getattr(hookspecs, hook).__doc__.strip()
-    text = (DOCS / "plugins.md").read_text()
-    assert re.search(rf"^### `{hook}\(register\)`$", text, re.MULTILINE), hook
+def test_the_plugin_defined_hooks_are_exactly():
+    assert plugin_hook_names() == ["spnkit_dgsm_register_completion_baselines"]
 
 
-@pytest.mark.parametrize("hook", hook_names())
-def test_every_hook_has_a_test(hook):
-    tests = "".join(p.read_text() for p in (ROOT / "tests" / "plugins").glob("test_*.py"))
-    assert f"def test_{hook}(" in tests, hook
+def test_every_hook_has_a_docstring_and_a_section_in_the_plugin_docs():
+    import spnkit_dgsm.hookspecs
+
+    for module, hooks in ((hookspecs, hook_names()), (spnkit_dgsm.hookspecs, plugin_hook_names())):
+        for hook in hooks:
+            assert getattr(module, hook).__doc__.strip(), hook
+    assert _doc_headings() == set(hook_names()) | set(plugin_hook_names())
+
+
+def test_every_hook_has_a_test():
+    hooks = set(hook_names()) | set(plugin_hook_names())
+    assert {f"test_{h}" for h in hooks} <= _test_functions()
 
 
 def builtin_registry():

@@ -136,7 +136,7 @@ def test_default_registry_is_cached_and_resettable():
 
 def test_importing_spnkit_loads_no_plugin():
     code = ("import sys, spnkit, spnkit.plugins, spnkit.dsl; "
-            "assert spnkit.plugins._default_registry is None; "
+            "import spnkit.plugins.registry as r; assert r._default_registry is None; "
             "assert 'spnkit_dgsm.plugin' not in sys.modules; print('ok')")
     out = subprocess.run(check=False, args=[sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from spnkit import hookimpl
-from spnkit.dsl.schema import Choice, Int
+from spnkit.options import Choice, Int
 
 from .leaf import Binomial
 
