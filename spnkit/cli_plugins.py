@@ -21,7 +21,7 @@ __all__ = ["add_plugin_commands", "main"]
 def _registry(args: argparse.Namespace, default: Registry | None) -> Registry:
     if default is not None:
         return default
-    return make_registry(on_conflict="report")
+    return make_registry()  # the rules builds use: clashes shown as they behave
 
 
 def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> int:
@@ -31,13 +31,20 @@ def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> 
         warnings.simplefilter("ignore")
         reg = _registry(args, registry)
         extra: dict[str, dict[str, list[str]]] = {}  # plugin -> plugin-defined hook -> names
-        for hook in reg.plugin_hooks():
+        for hook in _adhoc_hooks(reg):
             try:
                 got = reg.collect(hook)
             except Exception:  # noqa: BLE001, S112 - listing must not fail on a broken plugin
                 continue
             for entry in got.values():
                 extra.setdefault(entry.plugin, {}).setdefault(hook, []).append(entry.name)
+    problems = reg.problems + collect_conflicts(reg)
+    if getattr(args, "check", False):
+        for p in problems:
+            print(f"problem: {p}")
+        print(f"{len(problems)} problem(s) with {len(reg.plugins)} plugin(s)" if problems
+              else f"no problems ({len(reg.plugins)} plugins)")
+        return 1 if problems else 0
     if args.json:
         data = [{"name": i.name, "module": i.module, "status": i.status, "error": i.error,
                  "registered": {**i.registered, **extra.get(i.name, {})}}
@@ -52,7 +59,33 @@ def _cmd_plugins(args: argparse.Namespace, registry: Registry | None = None) -> 
             print(f"    {cat.replace('_', ' ')}: {', '.join(names)}")
         for hook, names in extra.get(info.name, {}).items():
             print(f"    {hook}: {', '.join(sorted(names))}")
+    for p in problems:
+        if not p.startswith("plugin "):  # failures are shown with their plugin above
+            print(f"conflict: {p}")
     return 0
+
+
+def _adhoc_hooks(reg: Registry) -> list[str]:
+    """Plugin-defined hooks without a declared category (categories are listed already)."""
+    declared = {c.hook for c in reg.categories.values()}
+    return [h for h in reg.plugin_hooks() if h not in declared]
+
+
+def collect_conflicts(reg: Registry) -> list[str]:
+    """Ambiguous names of the plugin-defined hooks without a category (one sentence each)."""
+    import warnings
+
+    out = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for hook in _adhoc_hooks(reg):
+            try:
+                table = reg.collect(hook)
+            except Exception as exc:  # noqa: BLE001 - listing must not fail
+                out.append(f"{hook}: {exc}")
+                continue
+            out.extend(str(table.conflict_error(k)) for k in table.ambiguous)
+    return out
 
 
 def _cmd_tasks(args: argparse.Namespace, registry: Registry | None = None) -> int:
@@ -94,8 +127,12 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 def _cmd_build(args: argparse.Namespace, registry: Registry | None = None) -> int:
     from .dsl import build
     from .errors import SpnkitError
+    from .io import check_output_path
 
     try:
+        for opt in ("dot", "save"):  # before building: a bad path must not cost a build
+            if getattr(args, opt):
+                check_output_path(getattr(args, opt), f"--{opt}")
         net = build(args.config, seed=args.seed, overrides=_parse_set(args.set),
                     registry=registry or get_registry())
     except SpnkitError as exc:
@@ -124,6 +161,8 @@ def add_plugin_commands(subparsers: Any, registry: Registry | None = None) -> No
     """Add ``plugins``, ``tasks``, ``build`` and every plugin-registered sub-command."""
     p = subparsers.add_parser("plugins", help="list plugins and what each registers")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--check", action="store_true",
+                   help="list problems only (failed plugins, name clashes); exit 1 if any")
     p.set_defaults(func=lambda a: _cmd_plugins(a, registry))
     p = subparsers.add_parser("tasks", help="list registered tasks and their options")
     p.add_argument("--json", action="store_true", help="machine-readable output")
