@@ -13,7 +13,7 @@ import sys
 __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 
 #: modules with an ``add_commands(subparsers)`` function, in help order
-COMMAND_MODULES = ["spnkit_dgsm.commands", "spnkit_dgsm.data.cli"]
+COMMAND_MODULES = ["spnkit_dgsm.commands", "spnkit_dgsm.data.cli", "spnkit_dgsm.semantic_map.cli"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -24,7 +24,10 @@ from .rosmap import (
 __all__ = [
     "default_cache_dir",
     "default_dataset",
+    "find_floors",
+    "floor_name",
     "from_ros_map",
+    "load_floors",
     "load_label_map",
     "resolve_labels",
     "write_building",
@@ -116,6 +119,90 @@ def from_ros_map(map_yaml, places_csv, label_map=None, floor: int = 0,
     return Dataset(polar=polar, cartesian=cart, scan=scan, label=labels[sel],
                    floor=np.full(int(sel.sum()), floor), x=x[sel], y=y[sel],
                    theta=places["theta"][sel], metadata=meta)
+
+
+def _places_for(yaml_path: Path, flat: bool) -> Path | None:
+    """The places CSV of a map: ``<stem>.csv``, ``<stem>_places.csv`` (``floor0_map.yaml`` ->
+    ``floor0_places.csv`` too) or, in a folder per floor, ``places.csv`` or its only CSV."""
+    stem = yaml_path.stem
+    base = stem[:-4] if stem.endswith("_map") else stem
+    names = [f"{stem}.csv", f"{stem}_places.csv", f"{base}.csv", f"{base}_places.csv"]
+    if not flat:
+        names.append("places.csv")
+    for n in dict.fromkeys(names):
+        if (yaml_path.parent / n).exists():
+            return yaml_path.parent / n
+    if not flat:
+        csvs = sorted(yaml_path.parent.glob("*.csv"))
+        if len(csvs) == 1:
+            return csvs[0]
+    return None
+
+
+def find_floors(data_dir) -> list[tuple[str, Path, Path]]:
+    """``(name, map YAML, places CSV)`` of every floor in ``data_dir``, sorted by name.
+
+    Two layouts: flat (``floor4.yaml`` + ``floor4.csv`` or ``floor4_places.csv``; the
+    name is the file stem without ``_map``) or one folder per floor (``floor4/map.yaml``,
+    or any single ``*.yaml``, with ``places.csv`` or its only CSV; the name is the folder).
+    Maps without a places file are skipped with a warning (e.g. the simulator's
+    ``*_truth.yaml``); none at all is an error naming what was looked for.
+    """
+    root = Path(data_dir)
+    if not root.is_dir():
+        raise FileNotFoundError(f"--data {root}: expected a directory of floors, got "
+                                + ("a file" if root.exists() else "nothing there"))
+    found: list[tuple[str, Path, Path]] = []
+    lonely: list[str] = []
+    for y in sorted(root.glob("*.yaml")):
+        csv_path = _places_for(y, flat=True)
+        stem = y.stem[:-4] if y.stem.endswith("_map") else y.stem
+        (found.append((stem, y, csv_path)) if csv_path else lonely.append(y.name))
+    for sub in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        maps = sorted(sub.glob("*.yaml"))
+        if not maps:
+            continue
+        y = sub / "map.yaml" if (sub / "map.yaml").exists() else maps[0]
+        if len(maps) > 1 and y.name != "map.yaml":
+            lonely.append(f"{sub.name}/ (several *.yaml, none named map.yaml)")
+            continue
+        csv_path = _places_for(y, flat=False)
+        (found.append((sub.name, y, csv_path)) if csv_path else
+         lonely.append(f"{sub.name}/{y.name}"))
+    if not found:
+        raise FileNotFoundError(
+            f"--data {root}: expected floors as <name>.yaml + <name>.csv (or <name>_places.csv), "
+            f"or one folder per floor holding map.yaml and its places CSV; found "
+            + (f"maps without places files: {', '.join(lonely)}" if lonely else "no *.yaml map"))
+    if lonely:
+        warnings.warn(f"--data {root}: skipped maps without a places file: {', '.join(lonely)}",
+                      stacklevel=2)
+    return sorted(found, key=lambda f: f[0])
+
+
+def load_floors(data_dir, label_map=None) -> Dataset:
+    """One dataset of every floor in ``data_dir`` (see :func:`find_floors`).
+
+    Floors are numbered 0, 1, ... in name order; ``metadata["floor_names"]`` maps each
+    number (as a string) to its name and ``metadata["floor_maps"]`` to its map YAML.
+    """
+    floors = find_floors(data_dir)
+    parts = []
+    for k, (_name, y, csv_path) in enumerate(floors):
+        parts.append(from_ros_map(y, csv_path, label_map=label_map, floor=k))
+    meta = json.loads(json.dumps(parts[0].metadata, default=str))
+    meta.update(source="ros_maps", data_dir=str(data_dir),
+                floor_names={str(k): f[0] for k, f in enumerate(floors)},
+                floor_maps={str(k): str(f[1]) for k, f in enumerate(floors)},
+                floor_places={str(k): str(f[2]) for k, f in enumerate(floors)})
+    for key in ("map_yaml", "places_csv"):
+        meta.pop(key, None)
+    return Dataset.concatenate(parts, metadata=meta)
+
+
+def floor_name(dataset, floor: int) -> str:
+    """The name of floor ``floor`` of a dataset (its folder or file name), or ``floor N``."""
+    return str(dataset.metadata.get("floor_names", {}).get(str(int(floor)), f"floor {floor}"))
 
 
 def _rect_poly(r) -> list[list[float]]:
