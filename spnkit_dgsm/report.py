@@ -130,7 +130,8 @@ def _fig_training(summary: dict, out: Path) -> str:
     fig, ax = plt.subplots(figsize=(5, 3.4))
     for k, f in enumerate(summary["folds"]):
         h = f["history"]
-        ax.plot(range(len(h)), h, label=f"fold {k + 1} (test floor {f['floor']})")
+        ax.plot(range(len(h)), h,
+                label=f"fold {k + 1} (test floor {f.get('floor_name', f['floor'])})")
     ax.set_xlabel("hard-EM iteration")
     ax.set_ylabel("mean training log-likelihood")
     ax.legend(fontsize=7)
@@ -206,7 +207,8 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
     for k, f in enumerate(folds):
         auc = f["novelty"]["auc"]
         fold_rows.append([
-            str(k + 1), str(f["floor"]), str(f["n_train"]), str(f["n_test"]), str(f["n_novel"]),
+            str(k + 1), str(f.get("floor_name", f["floor"])), str(f["n_train"]), str(f["n_test"]),
+            str(f["n_novel"]),
             f"{f['fit_seconds']:.1f}",
             f"{f['n_hard_iter']} + {max(len(f['history']) - 1 - f['n_hard_iter'], 0)}",
             f"{100 * f['classification_rate']:.1f}", "n/a" if auc is None else f"{auc:.3f}",

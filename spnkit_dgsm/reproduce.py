@@ -20,28 +20,13 @@ __all__ = ["add_command", "reproduce"]
 
 
 def _load_real_floors(data_dir: Path, label_map: Path | None):
-    """Every ``*.yaml`` map in ``data_dir`` with a ``<stem>.csv`` or ``<stem>_places.csv``."""
-    from .data import Dataset, from_ros_map
+    """Every floor of ``data_dir``: flat ``*.yaml`` + CSV, or one folder per floor."""
+    from .data.sources import load_floors
 
-    maps = sorted(data_dir.glob("*.yaml"))
-    if not maps:
-        raise SystemExit(f"--data {data_dir}: expected ROS map YAML files (*.yaml), found none")
     mapping = None
     if label_map is not None:
         mapping = json.loads(Path(label_map).read_text())
-    parts = []
-    for floor, y in enumerate(maps):
-        candidates = [y.with_suffix(".csv"), y.with_name(y.stem + "_places.csv")]
-        csv = next((c for c in candidates if c.exists()), None)
-        if csv is None:
-            raise SystemExit(
-                f"--data: map {y.name} has no places file; expected one of "
-                + ", ".join(c.name for c in candidates)
-            )
-        ds = from_ros_map(y, csv, label_map=mapping)
-        ds.floor[:] = floor
-        parts.append(ds)
-    return Dataset.concatenate(parts)
+    return load_floors(data_dir, mapping)
 
 
 def reproduce(
@@ -77,7 +62,11 @@ def reproduce(
         seed=seed, quick=quick, baselines=baselines, model_params=params, progress=progress,
         gan=gan,
     )
-    summary = run_protocol(dataset, opts)
+    from .semantic_map.report_maps import ReportMaps
+
+    maps = ReportMaps(out_dir, dataset)  # per-floor semantic maps, linked from the report
+    summary = run_protocol(dataset, opts, on_fold=maps.on_fold)
+    maps.name_folds(summary)
     counts = {}
     for lab in dataset.label:
         counts[str(lab)] = counts.get(str(lab), 0) + 1
@@ -91,6 +80,7 @@ def reproduce(
         "machine": f"{platform.machine()}, Python {platform.python_version()}",
     }
     path = write_report(summary, out_dir, context)
+    maps.link()
     summary["report_path"] = str(path)
     return summary
 

@@ -125,7 +125,7 @@ def _places_for(yaml_path: Path, flat: bool) -> Path | None:
     """The places CSV of a map: ``<stem>.csv``, ``<stem>_places.csv`` (``floor0_map.yaml`` ->
     ``floor0_places.csv`` too) or, in a folder per floor, ``places.csv`` or its only CSV."""
     stem = yaml_path.stem
-    base = stem[:-4] if stem.endswith("_map") else stem
+    base = stem.removesuffix("_map")
     names = [f"{stem}.csv", f"{stem}_places.csv", f"{base}.csv", f"{base}_places.csv"]
     if not flat:
         names.append("places.csv")
@@ -156,7 +156,7 @@ def find_floors(data_dir) -> list[tuple[str, Path, Path]]:
     lonely: list[str] = []
     for y in sorted(root.glob("*.yaml")):
         csv_path = _places_for(y, flat=True)
-        stem = y.stem[:-4] if y.stem.endswith("_map") else y.stem
+        stem = y.stem.removesuffix("_map")
         (found.append((stem, y, csv_path)) if csv_path else lonely.append(y.name))
     for sub in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
         maps = sorted(sub.glob("*.yaml"))

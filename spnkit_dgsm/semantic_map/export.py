@@ -80,11 +80,11 @@ def summary(smap: SemanticMap) -> dict[str, Any]:
     pred = smap.predicted
     return {
         "name": smap.input.name, "kind": smap.input.kind, "source": smap.input.source,
-        "n_places": int(len(pred)), "classes": smap.classes,
+        "n_places": len(pred), "classes": smap.classes,
         "predicted_counts": {c: int((pred == c).sum()) for c in smap.classes},
         "novelty_threshold": smap.threshold, "novelty_quantile": o.novelty_quantile,
         "n_novel": int(smap.novel.sum()), "smooth": int(o.smooth),
-        "completions": {"places": int(len(smap.completion_index)), "views": int(o.views),
+        "completions": {"places": len(smap.completion_index), "views": int(o.views),
                         "cap": o.completions},
         "evaluation": smap.evaluation(),
     }

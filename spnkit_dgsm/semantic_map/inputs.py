@@ -111,7 +111,7 @@ def spaced(x, y, spacing: float) -> np.ndarray:
     keep, travelled = [0] if len(x) else [], 0.0
     for i in range(1, len(x)):
         travelled += float(np.hypot(x[i] - x[i - 1], y[i] - y[i - 1]))
-        if travelled >= spacing:
+        if travelled >= spacing - 1e-9:  # float sums of equal steps
             keep.append(i)
             travelled = 0.0
     return np.asarray(keep, dtype=np.int64)

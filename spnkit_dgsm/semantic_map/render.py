@@ -43,7 +43,7 @@ def crop_box(grid: GridMap, u, v, margin: float = 1.0) -> tuple[int, int, int, i
     pc = np.floor((np.asarray(u) - ox) / res).astype(int)
     pr = h - 1 - np.floor((np.asarray(v) - oy) / res).astype(int)
     rows, cols = np.concatenate([rows, pr]), np.concatenate([cols, pc])
-    m = int(round(margin / res))
+    m = round(margin / res)
     return (max(int(rows.min()) - m, 0), min(int(rows.max()) + m + 1, h),
             max(int(cols.min()) - m, 0), min(int(cols.max()) + m + 1, w))
 
@@ -108,7 +108,8 @@ def write_png(smap: SemanticMap, path, dpi: int = 110) -> Path:
     if inp.path is not None and len(inp.path):
         pu, pv = image_frame(inp.grid, inp.path[:, 0], inp.path[:, 1])
         ax.plot(pu, pv, "-", color="#777777", lw=0.5, alpha=0.7, zorder=2)
-    size = float(np.clip(900.0 / max(len(u), 1), 6.0, 40.0))
+    # a marker about 0.22 m across (the place spacing of the simulator), in points squared
+    size = float(np.clip((0.22 * fig_w * 72.0 / w_m) ** 2, 4.0, 120.0))
     ax.scatter(u, v, s=size, c=_rgba(smap), edgecolors="none", zorder=3)
     nov = smap.novel
     if nov.any():

@@ -53,7 +53,9 @@ def viewer_data(smap: SemanticMap) -> dict[str, Any]:
     inp = smap.input
     u, v = image_frame(inp.grid, inp.x, inp.y)
     rgb, ext = map_rgb(inp.grid, crop_box(inp.grid, u, v))
-    r3 = lambda a: np.round(np.asarray(a, dtype=float), 3).tolist()  # noqa: E731
+    def r3(a):
+        return np.round(np.asarray(a, dtype=float), 3).tolist()
+
     comp = {str(int(i)): [_digits(c) for c in smap.completion[m]]
             for m, i in enumerate(smap.completion_index)}
     cls_index = {c: k for k, c in enumerate(smap.classes)}
@@ -254,8 +256,9 @@ window.semanticMap = {count: N, show: show, pin: pin};
 
 def _header(smap: SemanticMap) -> str:
     ev = smap.evaluation()
-    lines = [f"{len(smap.input.x)} {'poses' if smap.input.kind == 'trajectory' else 'places'}; "
-             f"{int(smap.novel.sum())} flagged novel (log P(x) below {smap.threshold:.1f})"]
+    what = "poses" if smap.input.kind == "trajectory" else "places"
+    lines = [f"{len(smap.input.x)} {what}; {int(smap.novel.sum())} flagged novel "
+             + f"(log P(x) below {smap.threshold:.1f})"]
     if "rate" in ev:
         t = f"classification rate {100 * ev['rate']:.1f}% per pose"
         if "smoothed_rate" in ev:
