@@ -46,6 +46,16 @@ def _histogram(train: np.ndarray, places: np.ndarray, bins: int = 40) -> dict[st
     return {"counts": counts.tolist(), "edges": [round(float(e), 3) for e in edges]}
 
 
+def _marker_radius(u: np.ndarray, v: np.ndarray) -> float:
+    """Markers of 0.45 x the median distance to the nearest other place (0.05 to 0.25 m)."""
+    if len(u) < 2:
+        return 0.2
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(np.column_stack([u, v])).query(np.column_stack([u, v]), k=2)
+    return round(float(np.clip(0.45 * np.median(d[:, 1]), 0.05, 0.25)), 3)
+
+
 def viewer_data(smap: SemanticMap) -> dict[str, Any]:
     """Everything the page shows, as plain JSON values."""
     from ..report import to_jsonable
@@ -64,6 +74,7 @@ def viewer_data(smap: SemanticMap) -> dict[str, Any]:
         "colors": [class_color(c) for c in smap.classes],
         "threshold": round(smap.threshold, 3), "quantile": smap.options.novelty_quantile,
         "smooth": int(smap.options.smooth), "views": int(smap.options.views),
+        "radius": _marker_radius(u, v),
         "ring_edges": r3(RING_EDGES), "hist": _histogram(smap.train_log_likelihood, smap.log_px),
         "train_n": int(smap.train_log_likelihood.size),
         "train_sorted": r3(np.sort(smap.train_log_likelihood)[:: max(1, smap.train_log_likelihood.size // 400)]),
@@ -117,7 +128,7 @@ img.setAttribute('width', u1 - u0); img.setAttribute('height', v1 - v0);
 img.setAttribute('preserveAspectRatio', 'none');
 img.setAttribute('style', 'image-rendering:pixelated');
 svg.appendChild(img);
-const radius = Math.max(0.06, Math.min(0.25, 0.012 * Math.max(u1 - u0, v1 - v0)));
+const radius = D.radius;
 let pinned = -1;
 for (let i = 0; i < N; i++) {
   const c = document.createElementNS(NS, 'circle');

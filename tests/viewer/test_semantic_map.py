@@ -175,3 +175,77 @@ def test_mosaic_map_puts_cells_where_they_are():
     assert m.value_at(3.0 - 5 + res / 2, -2.0 + 5 - res / 2) == 2
     assert m.value_at(3.0, -2.0) == 1
     assert m.value_at(3.0 + 6, -2.0) == 0
+
+
+def _tiny_places(d, floor_input, step=7):
+    with (d / "places.csv").open("w") as fh:
+        fh.write("x,y,theta,label\n")
+        for i in range(0, len(floor_input.x), step):
+            fh.write(f"{floor_input.x[i]},{floor_input.y[i]},0,{floor_input.label[i]}\n")
+
+
+def test_find_floors_in_both_layouts(tmp_path, floor_input):
+    from spnkit_dgsm.data.sources import find_floors, load_floors
+
+    for name in ("floor7", "floor4"):
+        _tiny_places(_write_floor(tmp_path / "nested", floor_input, name), floor_input)
+    found = find_floors(tmp_path / "nested")
+    assert [(n, y.name, c.name) for n, y, c in found] == [
+        ("floor4", "map.yaml", "places.csv"), ("floor7", "map.yaml", "places.csv")]
+    ds = load_floors(tmp_path / "nested")
+    assert ds.metadata["floor_names"] == {"0": "floor4", "1": "floor7"}
+    assert sorted(set(ds.floor.tolist())) == [0, 1]
+    # flat, as 'spnkit-dgsm data simulate' writes it: floor0_map.yaml + floor0_places.csv;
+    # the truth map has no places file and is skipped with a warning
+    flat = tmp_path / "flat"
+    flat.mkdir()
+    write_ros_map(floor_input.grid, flat / "floor0_map.yaml")
+    write_ros_map(floor_input.grid, flat / "floor0_truth.yaml")
+    _tiny_places(flat, floor_input)
+    (flat / "places.csv").rename(flat / "floor0_places.csv")
+    with pytest.warns(UserWarning, match="floor0_truth.yaml"):
+        found = find_floors(flat)
+    assert [(n, c.name) for n, _, c in found] == [("floor0", "floor0_places.csv")]
+    empty = tmp_path / "empty"
+    (empty / "floorX").mkdir(parents=True)
+    with pytest.raises(FileNotFoundError, match="one folder per floor holding map.yaml"):
+        find_floors(empty)
+
+
+def test_map_command_end_to_end(model_file, tmp_path, capsys):
+    from spnkit_dgsm.cli import main
+
+    out = tmp_path / "m"
+    rc = main(["map", "--model", str(model_file), "--simulate", "--out", str(out),
+               "--completions", "3", "--smooth", "3"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "smoothed (k = 3)" in text
+    assert all((out / f).exists() for f in OUTPUT_FILES)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completions"]["places"] == 3 and summary["smooth"] == 3
+    assert summary["kind"] == "trajectory" and summary["source"]["seed"] == 2
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--simulate", "--places", "p.csv"], "exactly one input"),
+    (["--places", "p.csv"], "--places needs --map"),
+    ([], "exactly one input"),
+])
+def test_map_command_bad_arguments(model_file, tmp_path, capsys, argv, message):
+    from spnkit_dgsm.cli import main
+
+    rc = main(["map", "--model", str(model_file), "--out", str(tmp_path / "o"), *argv])
+    assert rc == 2 and message in capsys.readouterr().err
+
+
+def test_map_command_checks_out_and_model_first(model_file, tmp_path, capsys):
+    from spnkit_dgsm.cli import main
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["map", "--model", str(model_file), "--simulate", "--out", str(blocker)]) == 2
+    assert "expected a directory" in capsys.readouterr().err
+    assert main(["map", "--model", str(tmp_path / "none.spn"), "--simulate",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "model file not found" in capsys.readouterr().err
