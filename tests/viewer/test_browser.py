@@ -78,7 +78,7 @@ def test_report_links_the_floor_maps(page, floor_input, tmp_path):
     from spnkit_dgsm.reproduce import reproduce
 
     data = tmp_path / "data"
-    for name, sl in (("lab4", slice(0, None, 2)), ("lab7", slice(1, None, 2))):
+    for name, sl in (("lab4", slice(0, None, 3)), ("lab7", slice(1, None, 3))):
         d = data / name
         d.mkdir(parents=True)
         write_ros_map(floor_input.grid, d / "map.yaml")
@@ -87,7 +87,7 @@ def test_report_links_the_floor_maps(page, floor_input, tmp_path):
             for x, y, lab in zip(floor_input.x[sl], floor_input.y[sl], floor_input.label[sl]):
                 fh.write(f"{x},{y},{lab}\n")
     out = tmp_path / "report"
-    reproduce(out, data=data, baselines=False, max_iter=2, progress=False)
+    reproduce(out, data=data, quick=True, baselines=False, max_iter=2, progress=False)
     text = (out / "report.md").read_text()
     assert "| 1 | lab4 |" in text and "| 2 | lab7 |" in text
     page.events.clear()
@@ -98,5 +98,5 @@ def test_report_links_the_floor_maps(page, floor_input, tmp_path):
     page.screenshot(screenshot_dir(tmp_path) / "report.png")
     assert page.errors() == []
     n = json.loads((out / "maps/lab7/summary.json").read_text())["n_places"]
-    assert n == len(floor_input.x[1::2])
+    assert n == len(floor_input.x[1::3])
     _check_viewer(page, out / links[1], n, screenshot_dir(tmp_path) / "report_map.png")
