@@ -47,13 +47,13 @@ def _histogram(train: np.ndarray, places: np.ndarray, bins: int = 40) -> dict[st
 
 
 def _marker_radius(u: np.ndarray, v: np.ndarray) -> float:
-    """Markers of 0.45 x the median distance to the nearest other place (0.05 to 0.25 m)."""
+    """Markers of 0.55 x the median distance to the nearest other place (0.05 to 0.25 m)."""
     if len(u) < 2:
         return 0.2
     from scipy.spatial import cKDTree
 
     d, _ = cKDTree(np.column_stack([u, v])).query(np.column_stack([u, v]), k=2)
-    return round(float(np.clip(0.45 * np.median(d[:, 1]), 0.05, 0.25)), 3)
+    return round(float(np.clip(0.55 * np.median(d[:, 1]), 0.05, 0.25)), 3)
 
 
 def viewer_data(smap: SemanticMap) -> dict[str, Any]:
@@ -99,8 +99,8 @@ header h1{font-size:18px;margin:0}header p{margin:2px 0;font-size:13px;color:#cf
 main{display:flex;gap:12px;padding:12px;align-items:flex-start}
 #mapbox{flex:1 1 auto;min-width:300px;background:#fff;border:1px solid #ccc}
 #map{width:100%;height:auto;display:block;cursor:crosshair}
-.place{stroke:none}.place.novel{stroke:#000;stroke-width:0.05}
-.place:hover,.place.selected{stroke:#e91e63;stroke-width:0.09;stroke-opacity:1}
+.place{stroke:none}.place.novel{stroke:#000;stroke-width:var(--novel)}
+.place:hover,.place.selected{stroke:#e91e63;stroke-width:var(--sel);stroke-opacity:1}
 #side{flex:0 0 380px}#legend span{display:inline-block;margin:0 8px 4px 0;font-size:13px}
 #legend i{display:inline-block;width:11px;height:11px;margin-right:4px;vertical-align:-1px}
 #panel{background:#fff;border:1px solid #ccc;padding:8px 12px;font-size:13px}
@@ -129,6 +129,8 @@ img.setAttribute('preserveAspectRatio', 'none');
 img.setAttribute('style', 'image-rendering:pixelated');
 svg.appendChild(img);
 const radius = D.radius;
+svg.style.setProperty('--novel', (0.3 * radius).toFixed(3));
+svg.style.setProperty('--sel', (0.6 * radius).toFixed(3));
 let pinned = -1;
 for (let i = 0; i < N; i++) {
   const c = document.createElementNS(NS, 'circle');
