@@ -113,9 +113,12 @@ class ReportMaps:
         """``run_protocol(on_fold=...)``: write the fold's test floor map with its model."""
         if not self.enabled:
             return
+        import time
+
         from . import write_semantic_map
         from .cli import _slug
 
+        t0 = time.perf_counter()
         floor = int(res["floor"])
         inp = self.floor_input(floor)
         smap = build_semantic_map(res["model"], inp,
@@ -123,12 +126,17 @@ class ReportMaps:
         sub = f"maps/{_slug(inp.name)}"
         write_semantic_map(smap, self.out / sub)
         self.maps.append({"fold": k + 1, "floor": floor, "name": inp.name, "dir": sub,
-                          "n": len(inp.x), "evaluation": smap.evaluation()})
+                          "n": len(inp.x), "evaluation": smap.evaluation(),
+                          "seconds": time.perf_counter() - t0})
 
     def name_folds(self, summary: dict) -> None:
         """Give every fold of ``summary`` its floor's name (``floor_name``)."""
         for f in summary.get("folds", []):
             f["floor_name"] = self.floor_name(int(f["floor"]))
+
+    @property
+    def seconds(self) -> float:
+        return float(sum(m["seconds"] for m in self.maps))
 
     def _lines(self) -> list[tuple[str, str, str]]:
         out = []
@@ -153,14 +161,17 @@ class ReportMaps:
                 for d, n, t in lines)
             block = (f"<h2 id='semantic-maps'>Semantic maps of the test floors</h2>"
                      f"<p>Each fold's model labels every place of its test floor; open a map to "
-                     f"inspect a place.</p><ul class='semantic-maps'>{items}</ul>\n")
+                     f"inspect a place (drawn in {self.seconds:.0f} s in all).</p>"
+                     f"<ul class='semantic-maps'>{items}</ul>\n")
             text = page.read_text(encoding="utf-8")
             at = text.find("<h2>Figures</h2>")
             at = at if at >= 0 else (text.rfind("</body>") if "</body>" in text else len(text))
             _text(page, text[:at] + block + text[at:])
         md = self.out / "report.md"
         if md.exists():
-            extra = ["", "## Semantic maps of the test floors", ""]
+            extra = ["", "## Semantic maps of the test floors", "",
+                     f"Each fold's model on its test floor (drawn in {self.seconds:.0f} s in all):",
+                     ""]
             extra += [f"- [{n}]({d}/index.html) ({t}; [PNG]({d}/semantic_map.png))"
                       for d, n, t in lines]
             _text(md, md.read_text(encoding="utf-8").rstrip("\n") + "\n" + "\n".join(extra) + "\n")

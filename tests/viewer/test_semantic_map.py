@@ -249,3 +249,44 @@ def test_map_command_checks_out_and_model_first(model_file, tmp_path, capsys):
     assert main(["map", "--model", str(tmp_path / "none.spn"), "--simulate",
                  "--out", str(tmp_path / "o")]) == 2
     assert "model file not found" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["log", "bag"])
+def test_map_from_a_log_or_bag(model_file, tmp_path, kind):
+    import math
+
+    from spnkit_dgsm.cli import main
+    from spnkit_dgsm.data import GridMap
+    from spnkit_dgsm.data.logs import LaserScan, from_log, write_bag, write_carmen
+    from spnkit_dgsm.data.mapping import cast_rays
+
+    st = np.ones((120, 200), np.int8)
+    st[:2, :] = st[-2:, :] = st[:, :2] = st[:, -2:] = 2
+    room = GridMap(st, 0.05, (-1.0, -2.0, 0.0))
+    angles = np.deg2rad(np.arange(-90, 91, 2.0))
+    scans = []
+    for i, x in enumerate(np.linspace(0.5, 7.5, 15)):
+        for th in (0.0, math.pi):
+            r = cast_rays(room, (float(x), 0.2, th), angles, 8.0)
+            r[~np.isfinite(r)] = 8.0
+            scans.append(LaserScan(r, angles, (float(x), 0.2, th), time=i + th / 10,
+                                   max_range=8.0))
+    rooms = tmp_path / "rooms.json"
+    rooms.write_text(json.dumps({"rooms": [
+        {"category": "corridor", "polygon": [[-1, -2], [4, -2], [4, 4], [-1, 4]]},
+        {"category": "small_office", "polygon": [[4, -2], [9, -2], [9, 4], [4, 4]]}]}))
+    if kind == "log":
+        path = write_carmen(tmp_path / "run.log", scans)
+    else:
+        path = tmp_path / "run.bag"
+        write_bag(path, scans, ros_version=1)
+    out = tmp_path / "m"
+    assert main(["map", "--model", str(model_file), f"--{kind}", str(path), "--rooms",
+                 str(rooms), "--spacing", "1.0", "--completions", "2", "--out", str(out)]) == 0
+    with (out / "places.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    ds = from_log(path, rooms_json=rooms, place_step=1.0)
+    assert len(rows) == len(ds) >= 5
+    np.testing.assert_allclose([float(r["x"]) for r in rows], ds.x, atol=1e-4)
+    assert [r["true_label"] for r in rows] == [
+        "corridor" if float(r["x"]) < 4 else "small_office" for r in rows]
