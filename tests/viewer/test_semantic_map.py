@@ -33,7 +33,7 @@ def test_smoothing_is_the_mean_of_the_last_k_rows():
 
 
 def test_posteriors_and_scores_are_the_models(small_model, small_map, floor_input):
-    proba, log_px = small_model.classify_and_score(floor_input.polar[:7])
+    proba, _ = small_model.classify_and_score(floor_input.polar[:7])
     np.testing.assert_allclose(small_map.proba[:7], proba)
     np.testing.assert_allclose(small_map.log_px[:7], small_model.score_samples(floor_input.polar[:7]))
     thr = np.quantile(small_model.train_log_likelihood_, 0.05)
