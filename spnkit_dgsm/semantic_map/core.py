@@ -173,7 +173,9 @@ def build_semantic_map(model, inp: MapInput, options: MapOptions | None = None) 
     """Classify, score and (for the viewer) complete every place of ``inp``."""
     opts = options or MapOptions()
     opts.check()
-    model._check_fitted() if hasattr(model, "_check_fitted") else None
+    if getattr(model, "train_log_likelihood_", None) is None:
+        raise ValueError(f"expected a fitted DGSM (fit it or load a model file), got "
+                         f"{type(model).__name__} without training log-likelihoods")
     train_ll = np.asarray(model.train_log_likelihood_, dtype=np.float64)
     if train_ll.size == 0:
         raise ValueError("the model file has no training log-likelihoods, so there is no novelty "

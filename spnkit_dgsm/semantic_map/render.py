@@ -94,9 +94,11 @@ def write_png(smap: SemanticMap, path, dpi: int = 110) -> Path:
     from matplotlib.patches import Patch
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
-    from ..report import _plt
+    import matplotlib
 
-    plt = _plt()
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
     inp = smap.input
     u, v = image_frame(inp.grid, inp.x, inp.y)
     box = crop_box(inp.grid, u, v)

@@ -290,3 +290,27 @@ def test_map_from_a_log_or_bag(model_file, tmp_path, kind):
     np.testing.assert_allclose([float(r["x"]) for r in rows], ds.x, atol=1e-4)
     assert [r["true_label"] for r in rows] == [
         "corridor" if float(r["x"]) < 4 else "small_office" for r in rows]
+
+
+def test_map_command_on_a_directory_of_floors(model_file, floor_input, tmp_path):
+    from spnkit_dgsm.cli import main
+
+    for name in ("east wing", "west"):
+        _tiny_places(_write_floor(tmp_path / "data", floor_input, name), floor_input, step=9)
+    out = tmp_path / "m"
+    assert main(["map", "--model", str(model_file), "--data", str(tmp_path / "data"),
+                 "--completions", "0", "--out", str(out)]) == 0
+    for sub in ("east_wing", "west"):
+        assert all((out / sub / f).exists() for f in OUTPUT_FILES)
+        s = json.loads((out / sub / "summary.json").read_text())
+        assert s["n_places"] == len(range(0, len(floor_input.x), 9))
+    index = (out / "index.html").read_text()
+    assert "east_wing/index.html" in index and ">east wing<" in index
+
+
+def test_an_unfitted_model_is_refused(floor_input):
+    from spnkit_dgsm import DGSM
+    from spnkit_dgsm.semantic_map import build_semantic_map
+
+    with pytest.raises(ValueError, match="expected a fitted DGSM"):
+        build_semantic_map(DGSM(), floor_input)
