@@ -90,11 +90,10 @@ def _title(smap: SemanticMap) -> str:
 def write_png(smap: SemanticMap, path, dpi: int = 110) -> Path:
     """Draw the semantic map: occupancy map, places by class (opacity = confidence), novel
     places crossed, the path, a legend, a scale bar and the floor's name."""
+    import matplotlib
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
-
-    import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
