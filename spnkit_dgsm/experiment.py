@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from .baselines.classify import classification_rate
 from .baselines.completion import make_view_masks
+from .metrics import classification_rate, roc
 from .model import DGSM, entropy
-from .tasks.queries import novelty, roc
+from .tasks.queries import novelty
 
 __all__ = ["ProtocolOptions", "floor_split", "run_protocol"]
 

@@ -21,12 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from .geometry import N_ANGLES, N_CELLS, N_RINGS, N_STATES
 from .structure import build_dgsm_network
-
-N_RINGS = 21
-N_ANGLES = 56
-N_CELLS = N_RINGS * N_ANGLES
-N_STATES = 3
 
 __all__ = ["DGSM", "check_polar"]
 
@@ -441,6 +437,13 @@ class DGSM:
         model.n_train_ = int(meta.get("n_train", 0))
         model.train_log_likelihood_ = np.asarray(meta.get("train_log_likelihood", []))
         return model
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> DGSM:
+        """The authors' configuration (:data:`spnkit_dgsm.paper.PAPER_PARAMS`), e.g. ``seed=``."""
+        from .paper import paper_params
+
+        return cls(**paper_params(**overrides))
 
 
 def entropy(proba: np.ndarray) -> np.ndarray:

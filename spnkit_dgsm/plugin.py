@@ -30,10 +30,12 @@ from spnkit.dsl.schema import Int
 from spnkit.generators import DENSE_OPTIONS, generate_dense
 from spnkit.structure.nodes import Indicator
 
+from .geometry import N_ANGLES, N_RINGS, N_STATES, N_VIEWS
+
 __all__ = ["CLASS_DEFAULTS", "VIEW_DEFAULTS", "dgsm_config_path", "polar_views"]
 
-RINGS, ANGLES, VIEWS = 21, 56, 8
-POLAR_STATES = 3
+RINGS, ANGLES, VIEWS = N_RINGS, N_ANGLES, N_VIEWS
+POLAR_STATES = N_STATES
 
 VIEW_DEFAULTS = {"decompositions": 1, "subsets": 2, "mixtures": 4, "input_dist": "mixture",
                  "input_mixtures": 4, "top_sums": 14}

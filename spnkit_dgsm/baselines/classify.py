@@ -26,22 +26,17 @@ from typing import Any
 
 import numpy as np
 from sklearn.ensemble import HistGradientBoostingClassifier
-from sklearn.metrics import confusion_matrix, roc_auc_score, roc_curve
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC, OneClassSVM
 
+from ..geometry import KNOWN_CLASSES, NOVEL_CLASSES
+from ..metrics import auc as _auc
+from ..metrics import classification_rate, roc
+from ..metrics import mean_per_class_recall as _balanced_recall
 from .features import feature_names, geometric_features
 
-KNOWN_CLASSES: tuple[str, ...] = ("corridor", "doorway", "small_office", "large_office")
-NOVEL_CLASSES: tuple[str, ...] = (
-    "kitchen",
-    "meeting_room",
-    "large_meeting_room",
-    "elevator",
-    "living_room",
-)
 
 #: Grids (gamma is relative to 1 / n_features, scikit-learn's "scale" for standardised data).
 SVM_C_GRID: tuple[float, ...] = (0.1, 1.0, 10.0, 100.0, 1000.0)
@@ -132,22 +127,6 @@ def _default_classes(labels: np.ndarray) -> tuple[str, ...]:
     return known + tuple(sorted(present - set(known)))
 
 
-def classification_rate(
-    y_true: np.ndarray, y_pred: np.ndarray, classes: Sequence[str]
-) -> tuple[float, dict[str, float], np.ndarray]:
-    """Mean per-class recall over the classes present in ``y_true``.
-
-    Returns ``(rate, {class: recall}, confusion counts (rows true, columns predicted))``.
-    """
-    y_true = np.asarray(y_true).astype(str)
-    y_pred = np.asarray(y_pred).astype(str)
-    recalls = {c: float(np.mean(y_pred[y_true == c] == c)) for c in classes if np.any(y_true == c)}
-    if not recalls:
-        raise ValueError(f"no test sample belongs to the classes {list(classes)}")
-    cm = confusion_matrix(y_true, y_pred, labels=list(classes))
-    return float(np.mean(list(recalls.values()))), recalls, cm
-
-
 def _select(ds: Any, classes: Sequence[str]) -> np.ndarray:
     return np.isin(np.asarray(ds.label).astype(str), list(classes))
 
@@ -180,10 +159,6 @@ def _floor_splits(
     if n_splits < 2:
         raise ValueError("cross-validation needs two floors or two samples of every class")
     return list(StratifiedKFold(n_splits, shuffle=True, random_state=seed).split(y, y))
-
-
-def _balanced_recall(y_true: np.ndarray, y_pred: np.ndarray) -> float:
-    return float(np.mean([np.mean(y_pred[y_true == c] == c) for c in np.unique(y_true)]))
 
 
 def _svc(c: float, gamma: float, seed: int):
@@ -406,11 +381,6 @@ def _ocsvm(nu: float, gamma: float):
     return make_pipeline(StandardScaler(), OneClassSVM(nu=nu, gamma=gamma, kernel="rbf"))
 
 
-def _auc(pos: np.ndarray, neg: np.ndarray) -> float:
-    y = np.r_[np.ones(len(pos)), np.zeros(len(neg))]
-    return float(roc_auc_score(y, np.r_[pos, neg]))
-
-
 def _subsample(idx: np.ndarray, limit: int, rng: np.random.Generator) -> np.ndarray:
     return idx if len(idx) <= limit else np.sort(rng.choice(idx, size=limit, replace=False))
 
@@ -467,14 +437,13 @@ def run_novelty_baselines(
     def finish(selection, nu, g, extra, seconds, note):
         model = _ocsvm(nu, g).fit(f_tr[fit_idx])
         pos, neg = model.decision_function(f_te), model.decision_function(f_nov)
-        y = np.r_[np.ones(len(pos)), np.zeros(len(neg))]
-        fpr, tpr, _ = roc_curve(y, np.r_[pos, neg])
+        curve = roc(pos, neg)
         return {
             "method": "one-class SVM (geometric features)",
             "selection": selection,
-            "auc": _auc(pos, neg),
-            "fpr": fpr.tolist(),
-            "tpr": tpr.tolist(),
+            "auc": curve["auc"],
+            "fpr": curve["fpr"],
+            "tpr": curve["tpr"],
             "known_scores": pos.tolist(),
             "novel_scores": neg.tolist(),
             "params": {"nu": nu, "gamma": g, "n_features": n_feat, "grid": len(grid), **extra},

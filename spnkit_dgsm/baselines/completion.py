@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from ..geometry import N_ANGLES, N_RINGS
+
 MASKED = -1
 
 __all__ = [
@@ -43,7 +45,8 @@ __all__ = [
 
 # ------------------------------------------------------------------------------ masks
 def make_view_masks(
-    n: int, seed: int, bins: int = 14, n_rings: int = 21, n_angles: int = 56, max_start: int = 42
+    n: int, seed: int, bins: int = 14, n_rings: int = N_RINGS, n_angles: int = N_ANGLES,
+    max_start: int = N_ANGLES - 14
 ) -> np.ndarray:
     """Boolean masks ``(n, n_rings, n_angles)``: ``bins`` consecutive angle bins, all rings.
 

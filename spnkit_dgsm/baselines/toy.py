@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ..geometry import N_ANGLES
+
 #: class -> (width range, length range) in metres; None width marks a disc of that radius.
 TOY_ROOMS: dict[str, tuple[tuple[float, float] | None, tuple[float, float]]] = {
     "corridor": ((1.6, 2.4), (14.0, 22.0)),
@@ -81,7 +83,7 @@ def _scan(rng: np.random.Generator, room, max_range: float) -> np.ndarray:
     return np.minimum(t + rng.normal(0, 0.01, N_BEAMS), max_range).clip(0.05, max_range)
 
 
-def _polar(scan: np.ndarray, edges: np.ndarray, n_angles: int = 56) -> np.ndarray:
+def _polar(scan: np.ndarray, edges: np.ndarray, n_angles: int = N_ANGLES) -> np.ndarray:
     centre = (-180.0 + (np.arange(n_angles) + 0.5) * 360.0 / n_angles).round().astype(int)
     hit = scan[(centre + 180) % N_BEAMS]
     lo, hi = edges[:-1, None], edges[1:, None]

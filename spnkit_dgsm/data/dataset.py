@@ -9,12 +9,9 @@ import numpy as np
 
 from spnkit.io import atomic_open
 
-from .grid import CART_CELLS, N_ANGLES, N_RINGS
+from ..geometry import CART_CELLS, KNOWN_CLASSES, N_ANGLES, N_RINGS, NOVEL_CLASSES
 
 __all__ = ["KNOWN_CLASSES", "NOVEL_CLASSES", "Dataset"]
-
-KNOWN_CLASSES = ("corridor", "doorway", "small_office", "large_office")
-NOVEL_CLASSES = ("kitchen", "meeting_room", "large_meeting_room", "elevator", "living_room")
 
 _FORMAT = "spnkit_dgsm.dataset/1"
 _ARRAYS = ("polar", "cartesian", "scan", "label", "floor", "x", "y", "theta", "room_id")

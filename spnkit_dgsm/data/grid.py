@@ -30,6 +30,21 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from ..geometry import (
+    ANGLE_EDGES,
+    CART_CELLS,
+    CART_EXTENT,
+    EMPTY,
+    MAX_RADIUS,
+    N_ANGLES,
+    N_RINGS,
+    OCCUPIED,
+    RING_EDGES,
+    SCAN_BEAMS,
+    UNKNOWN,
+    ring_edges,
+)
+
 __all__ = [
     "ANGLE_EDGES",
     "CART_CELLS",
@@ -49,28 +64,6 @@ __all__ = [
     "virtual_scan",
 ]
 
-UNKNOWN, EMPTY, OCCUPIED = 0, 1, 2
-
-
-def ring_edges(start: float = 0.3, first_width: float = 0.04, growth: float = 1.15,
-               max_radius: float = 5.0) -> np.ndarray:
-    """Ring edges: from ``start``, widths ``first_width * growth**k``, until past ``max_radius``."""
-    edges = [start]
-    width = first_width
-    while edges[-1] < max_radius:
-        edges.append(edges[-1] + width)
-        width *= growth
-    return np.asarray(edges, dtype=np.float64)
-
-
-RING_EDGES = ring_edges()
-N_RINGS = len(RING_EDGES) - 1
-N_ANGLES = 56
-ANGLE_EDGES = np.linspace(-180.0, 180.0, N_ANGLES + 1)
-CART_CELLS = 36
-CART_EXTENT = 10.0
-MAX_RADIUS = float(RING_EDGES[-1])
-SCAN_BEAMS = 360
 
 
 @dataclass

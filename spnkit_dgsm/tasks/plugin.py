@@ -17,6 +17,7 @@ from spnkit import hookimpl
 from spnkit.dsl.schema import Bool, Float, Int, Option
 from spnkit.tasks import Task
 
+from ..geometry import N_ANGLES
 from . import queries
 
 __all__ = ["TASKS"]
@@ -76,7 +77,7 @@ class CompleteTask(Task):
     description = "MPE of a masked random 90-degree view given the rest; accuracy and uncertainty"
     options: ClassVar[Mapping[str, Option]] = {
         "seed": Int(default=0, min=0, doc="seed of the random masks"),
-        "bins": Int(default=14, min=1, max=56, doc="masked consecutive angle bins"),
+        "bins": Int(default=14, min=1, max=N_ANGLES, doc="masked consecutive angle bins"),
         "uncertainty": Bool(default=True, doc="marginal posterior of every filled cell"),
     }
 

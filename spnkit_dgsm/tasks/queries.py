@@ -5,21 +5,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from sklearn.metrics import roc_auc_score, roc_curve
 
+from ..metrics import roc  # noqa: F401  (kept importable from here)
 from ..model import DGSM, check_polar, entropy
-
-
-def roc(known_score: Any, novel_score: Any) -> dict[str, Any]:
-    """ROC of a novelty score: known samples are positives (high score), novel negatives.
-
-    Returns ``{"fpr", "tpr", "auc"}`` (lists and a float).
-    """
-    known_score, novel_score = np.asarray(known_score), np.asarray(novel_score)
-    y = np.r_[np.ones(known_score.size), np.zeros(novel_score.size)]
-    s = np.r_[known_score, novel_score]
-    fpr, tpr, _ = roc_curve(y, s)
-    return {"fpr": fpr.tolist(), "tpr": tpr.tolist(), "auc": float(roc_auc_score(y, s))}
 
 
 def classify(model: DGSM, polar: Any) -> dict[str, Any]:
