@@ -1,6 +1,7 @@
-"""Baselines DGSM is compared with: SVMs on geometric laser features, a modern classifier
-on the polar grid, and completion methods (per-cell mode, KNN imputation, plugins such
-as the DCGAN in ``plugins/spnkit-dcgan``).
+"""Baselines DGSM is compared with: SVMs on geometric laser features, MLPs on the polar
+grid, a per-class mixture of naive Bayes built with spnkit (:mod:`.nb_mixture`), a
+one-class SVM for novelty (:mod:`.novelty`), and completion methods (per-cell mode, KNN
+imputation, plugins such as the DCGAN in ``plugins/spnkit-dcgan``).
 
 The report calls three functions, each returning JSON-serialisable rows:
 
@@ -19,10 +20,11 @@ _EXPORTS = {
     "KNOWN_CLASSES": "classify",
     "NOVEL_CLASSES": "classify",
     "classification_rate": "classify",
-    "dataset_features": "classify",
+    "dataset_features": "common",
     "polar_spectrum": "classify",
     "run_classification_baselines": "classify",
-    "run_novelty_baselines": "classify",
+    "run_novelty_baselines": "novelty",
+    "NBMixture": "nb_mixture",
     "KNNCompletion": "completion",
     "ModeCompletion": "completion",
     "apply_mask": "completion",
@@ -51,6 +53,7 @@ __all__ = [
     "CompletionBaseline",
     "KNNCompletion",
     "ModeCompletion",
+    "NBMixture",
     "apply_mask",
     "check_completion",
     "classification_rate",

@@ -1,9 +1,9 @@
-"""Classification and novelty baselines: SVMs on geometric features, a modern classifier.
+"""Classification baselines: SVMs on geometric features, MLPs on the polar grid and the
+per-class mixture of naive Bayes built with spnkit.
 
-Every function takes datasets with the DGSM data contract (``.scan`` (N, 360) float,
-``.polar`` (N, 21, 56) int8, ``.label`` (N,) str, ``.floor`` (N,) int and
-``.metadata["scan_max_range"]``) and returns plain JSON-serialisable rows, one per
-(method, hyper-parameter selection) pair, for the report.
+Every function takes datasets with the DGSM data contract (see :mod:`.common`) and
+returns plain JSON-serialisable rows, one per (method, hyper-parameter selection) pair,
+for the report.
 
 Hyper-parameters are chosen two ways where the paper tuned on the test set:
 
@@ -11,16 +11,16 @@ Hyper-parameters are chosen two ways where the paper tuned on the test set:
     the best grid point measured on the test floor itself, as the paper did: an
     optimistic upper bound, not an achievable number.
 ``cv_train_floors``
-    leave-one-floor-out cross-validation on the training floors only (the honest
-    number). For the one-class SVM, which has no novel samples to validate on, each
-    known class in turn plays the novel class on the held-out training floor.
+    chosen on the training floors only (the honest number): leave-one-floor-out
+    cross-validation for the SVM, a held-out training floor for the number of
+    naive-Bayes components.
+
+The novelty baselines live in :mod:`.novelty` (also importable from here, as before).
 """
 
 from __future__ import annotations
 
-import hashlib
 import time
-from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
@@ -29,25 +29,42 @@ from sklearn.ensemble import HistGradientBoostingClassifier
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
-from sklearn.svm import SVC, OneClassSVM
+from sklearn.svm import SVC
 
 from ..geometry import KNOWN_CLASSES, NOVEL_CLASSES
-from ..metrics import auc as _auc
-from ..metrics import classification_rate, roc
+from ..metrics import classification_rate
 from ..metrics import mean_per_class_recall as _balanced_recall
-from .features import feature_names, geometric_features
-
+from .common import (
+    QUICK_GAMMA_GRID,
+    check_dataset,
+    dataset_features,
+    default_classes,
+    floor_splits,
+    select_classes,
+)
+from .features import feature_names
+from .nb_mixture import fit_selected_mixture
+from .novelty import (  # noqa: F401  (the old import path of the novelty baselines)
+    OCSVM_GAMMA_GRID,
+    OCSVM_NU_GRID,
+    QUICK_NU_GRID,
+    run_novelty_baselines,
+)
 
 #: Grids (gamma is relative to 1 / n_features, scikit-learn's "scale" for standardised data).
 SVM_C_GRID: tuple[float, ...] = (0.1, 1.0, 10.0, 100.0, 1000.0)
 SVM_GAMMA_GRID: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0)
-OCSVM_NU_GRID: tuple[float, ...] = (0.01, 0.05, 0.1, 0.3, 0.5)
-OCSVM_GAMMA_GRID: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0)
 QUICK_C_GRID: tuple[float, ...] = (1.0, 10.0, 100.0)
-QUICK_GAMMA_GRID: tuple[float, ...] = (0.1, 0.3, 1.0)
-QUICK_NU_GRID: tuple[float, ...] = (0.05, 0.2)
+
+#: every classification method, and those run by default
+CLASSIFICATION_METHODS = ("svm_geometric", "hgb_polar", "mlp_polar", "mlp_polar_spectrum",
+                          "nb_mixture")
+DEFAULT_CLASSIFICATION_METHODS = ("svm_geometric", "mlp_polar", "mlp_polar_spectrum",
+                                  "nb_mixture")
 
 __all__ = [
+    "CLASSIFICATION_METHODS",
+    "DEFAULT_CLASSIFICATION_METHODS",
     "KNOWN_CLASSES",
     "NOVEL_CLASSES",
     "classification_rate",
@@ -59,46 +76,6 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- helpers
-def _check_dataset(ds: Any, name: str, fields: Sequence[str]) -> None:
-    for f in fields:
-        if not hasattr(ds, f):
-            raise TypeError(f"{name} must have a .{f} attribute (the DGSM Dataset contract)")
-
-
-def _scan_max_range(ds: Any) -> float:
-    meta = getattr(ds, "metadata", None) or {}
-    return float(meta.get("scan_max_range", 10.0))
-
-
-_FEATURE_MEMO: OrderedDict[bytes, np.ndarray] = OrderedDict()
-_FEATURE_MEMO_ROWS = 200_000
-
-
-def dataset_features(ds: Any) -> np.ndarray:
-    """Geometric features ``(N, F)`` of a dataset's virtual scans (see :mod:`.features`).
-
-    Rows are memoised by content (scan bytes + max range), so the folds of a protocol,
-    which see the same scans in different subsets, compute each scan's features once.
-    """
-    _check_dataset(ds, "dataset", ["scan"])
-    scans = np.ascontiguousarray(ds.scan, dtype=np.float32)
-    if scans.ndim != 2:
-        raise ValueError(f"dataset.scan must have shape (N, n_beams); got {scans.shape}")
-    max_range = _scan_max_range(ds)
-    salt = np.float64(max_range).tobytes()
-    keys = [hashlib.blake2b(row.tobytes() + salt, digest_size=16).digest() for row in scans]
-    todo = [i for i, k in enumerate(keys) if k not in _FEATURE_MEMO]
-    if todo:
-        feats = geometric_features(scans[todo], max_range=max_range)
-        for i, f in zip(todo, feats):
-            _FEATURE_MEMO[keys[i]] = f
-        while len(_FEATURE_MEMO) > _FEATURE_MEMO_ROWS:
-            _FEATURE_MEMO.popitem(last=False)
-    if not keys:
-        return np.zeros((0, len(feature_names())))
-    return np.stack([_FEATURE_MEMO[k] for k in keys])
-
-
 def _one_hot_polar(polar: np.ndarray) -> np.ndarray:
     """``(N, ...)`` cells in {0, 1, 2} -> ``(N, n_cells * 3)`` float32 one-hot."""
     flat = np.asarray(polar).reshape(len(polar), -1).astype(np.int64)
@@ -121,16 +98,6 @@ def polar_spectrum(polar: np.ndarray) -> np.ndarray:
     return np.abs(np.fft.rfft(one_hot, axis=2)).astype(np.float32).reshape(len(g), -1)
 
 
-def _default_classes(labels: np.ndarray) -> tuple[str, ...]:
-    present = set(map(str, labels))
-    known = tuple(c for c in KNOWN_CLASSES if c in present)
-    return known + tuple(sorted(present - set(known)))
-
-
-def _select(ds: Any, classes: Sequence[str]) -> np.ndarray:
-    return np.isin(np.asarray(ds.label).astype(str), list(classes))
-
-
 def _row(method, selection, y_true, y_pred, classes, params, seconds, note) -> dict[str, Any]:
     rate, recalls, cm = classification_rate(y_true, y_pred, classes)
     return {
@@ -144,21 +111,6 @@ def _row(method, selection, y_true, y_pred, classes, params, seconds, note) -> d
         "seconds": seconds,
         "note": note,
     }
-
-
-def _floor_splits(
-    floors: np.ndarray, y: np.ndarray, seed: int
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Leave-one-floor-out splits; 3-fold stratified splits when there is one floor."""
-    uniq = np.unique(floors)
-    if len(uniq) >= 2:
-        return [(np.flatnonzero(floors != f), np.flatnonzero(floors == f)) for f in uniq]
-    from sklearn.model_selection import StratifiedKFold
-
-    n_splits = int(min(3, np.min(np.unique(y, return_counts=True)[1])))
-    if n_splits < 2:
-        raise ValueError("cross-validation needs two floors or two samples of every class")
-    return list(StratifiedKFold(n_splits, shuffle=True, random_state=seed).split(y, y))
 
 
 def _svc(c: float, gamma: float, seed: int):
@@ -175,7 +127,7 @@ def run_classification_baselines(
     seed: int = 0,
     quick: bool = False,
     classes: Sequence[str] | None = None,
-    methods: Sequence[str] = ("svm_geometric", "mlp_polar", "mlp_polar_spectrum"),
+    methods: Sequence[str] = DEFAULT_CLASSIFICATION_METHODS,
 ) -> list[dict[str, Any]]:
     """Fit the classification baselines on ``train_ds``, evaluate on ``test_ds``.
 
@@ -202,12 +154,12 @@ def run_classification_baselines(
     ``params``, ``seconds`` (fit + predict + selection) and ``note``.
     """
     for name, ds in (("train_ds", train_ds), ("test_ds", test_ds)):
-        _check_dataset(ds, name, ["scan", "polar", "label", "floor"])
-    unknown = set(methods) - {"svm_geometric", "hgb_polar", "mlp_polar", "mlp_polar_spectrum"}
+        check_dataset(ds, name, ["scan", "polar", "label", "floor"])
+    unknown = set(methods) - set(CLASSIFICATION_METHODS)
     if unknown:
         raise ValueError(f"unknown classification baselines {sorted(unknown)}")
-    classes = tuple(classes) if classes is not None else _default_classes(train_ds.label)
-    tr, te = _select(train_ds, classes), _select(test_ds, classes)
+    classes = tuple(classes) if classes is not None else default_classes(train_ds.label)
+    tr, te = select_classes(train_ds, classes), select_classes(test_ds, classes)
     y_tr = np.asarray(train_ds.label).astype(str)[tr]
     y_te = np.asarray(test_ds.label).astype(str)[te]
     if len(np.unique(y_tr)) < 2:
@@ -284,6 +236,15 @@ def run_classification_baselines(
                 "units, fixed hyper-parameters, early stopping on 10% of the training floors",
             )
         )
+    if "nb_mixture" in methods:
+        t0 = time.perf_counter()
+        model, info = fit_selected_mixture(train_ds, classes, seed=seed, quick=quick)
+        rows.append(_row(
+            "mixture of naive Bayes (spnkit, soft EM)", "cv_train_floors", y_te,
+            model.predict(np.asarray(test_ds.polar)[te]), classes, info,
+            time.perf_counter() - t0,
+            "per class a sum over K products of per-cell categorical sums (a shallow SPN), "
+            "soft EM; K chosen on a held-out training floor"))
     return rows
 
 
@@ -341,7 +302,7 @@ def _svm_rows(train_ds, test_ds, tr, te, y_tr, y_te, classes, seed, quick) -> li
     # (b) honest: leave-one-floor-out CV on the training floors
     t0 = time.perf_counter()
     floors = np.asarray(train_ds.floor)[tr]
-    splits = _floor_splits(floors, y_tr, seed)
+    splits = floor_splits(floors, y_tr, seed)
     best = None
     for c, g in grid:
         scores = []
@@ -377,139 +338,6 @@ def _svm_rows(train_ds, test_ds, tr, te, y_tr, y_te, classes, seed, quick) -> li
 
 
 # ---------------------------------------------------------------------------- novelty
-def _ocsvm(nu: float, gamma: float):
-    return make_pipeline(StandardScaler(), OneClassSVM(nu=nu, gamma=gamma, kernel="rbf"))
-
-
-def _subsample(idx: np.ndarray, limit: int, rng: np.random.Generator) -> np.ndarray:
-    return idx if len(idx) <= limit else np.sort(rng.choice(idx, size=limit, replace=False))
-
-
-def run_novelty_baselines(
-    train_ds: Any,
-    test_known_ds: Any,
-    novel_ds: Any,
-    seed: int = 0,
-    quick: bool = False,
-    classes: Sequence[str] | None = None,
-    max_fit: int = 800,
-) -> list[dict[str, Any]]:
-    """One-class SVM novelty detection on the geometric features.
-
-    The OC-SVM (RBF, standardised features) is fit on the known-class training samples;
-    its decision function is the "known" score. Positives are ``test_known_ds``
-    samples of the known classes, negatives all ``novel_ds`` samples. nu x gamma:
-
-    - ``selection="test_floor"``: the grid point with the best test AUC (paper).
-    - ``selection="cv_train_floors"``: honest; for every training floor and every known
-      class, fit on the other floors without that class, and score the held-out
-      floor's other-class samples (positives) against that class's samples
-      (pseudo-novel negatives); the grid point with the best mean AUC wins.
-
-    ``max_fit`` caps the samples per fit during the honest search (random subset).
-    Each row: ``method``, ``selection``, ``auc``, ``fpr``, ``tpr``, ``known_scores``,
-    ``novel_scores``, ``params``, ``seconds``, ``note``.
-    """
-    for name, ds in (
-        ("train_ds", train_ds),
-        ("test_known_ds", test_known_ds),
-        ("novel_ds", novel_ds),
-    ):
-        _check_dataset(ds, name, ["scan", "label"])
-    classes = tuple(classes) if classes is not None else _default_classes(train_ds.label)
-    if len(novel_ds.label) == 0:
-        raise ValueError("novel_ds is empty: novelty AUC needs novel (negative) samples")
-    tr, te = _select(train_ds, classes), _select(test_known_ds, classes)
-    if not te.any():
-        raise ValueError("test_known_ds has no sample of the known classes")
-    t0 = time.perf_counter()
-    f_tr = dataset_features(train_ds)[tr]
-    f_te = dataset_features(test_known_ds)[te]
-    f_nov = dataset_features(novel_ds)
-    t_feat = time.perf_counter() - t0
-    n_feat = f_tr.shape[1]
-    nus = QUICK_NU_GRID if quick else OCSVM_NU_GRID
-    gammas = [g / n_feat for g in (QUICK_GAMMA_GRID if quick else OCSVM_GAMMA_GRID)]
-    grid = [(nu, g) for nu in nus for g in gammas]
-    rng = np.random.default_rng(seed)
-    fit_idx = _subsample(np.arange(len(f_tr)), max(max_fit, 1), rng)
-
-    def finish(selection, nu, g, extra, seconds, note):
-        model = _ocsvm(nu, g).fit(f_tr[fit_idx])
-        pos, neg = model.decision_function(f_te), model.decision_function(f_nov)
-        curve = roc(pos, neg)
-        return {
-            "method": "one-class SVM (geometric features)",
-            "selection": selection,
-            "auc": curve["auc"],
-            "fpr": curve["fpr"],
-            "tpr": curve["tpr"],
-            "known_scores": pos.tolist(),
-            "novel_scores": neg.tolist(),
-            "params": {"nu": nu, "gamma": g, "n_features": n_feat, "grid": len(grid), **extra},
-            "seconds": seconds,
-            "note": note,
-        }
-
-    t0 = time.perf_counter()
-    best = None
-    for nu, g in grid:
-        model = _ocsvm(nu, g).fit(f_tr[fit_idx])
-        auc = _auc(model.decision_function(f_te), model.decision_function(f_nov))
-        if best is None or auc > best[0]:
-            best = (auc, nu, g)
-    rows = [
-        finish(
-            "test_floor",
-            best[1],
-            best[2],
-            {},
-            time.perf_counter() - t0 + t_feat,
-            "RBF one-class SVM; nu and gamma chosen for the best AUC on the test floor "
-            "(the paper's protocol; optimistic)",
-        )
-    ]
-
-    t0 = time.perf_counter()
-    y_tr = np.asarray(train_ds.label).astype(str)[tr]
-    floors = np.asarray(getattr(train_ds, "floor", np.zeros(len(train_ds.label))))[tr]
-    tasks = []
-    for f in np.unique(floors):
-        for c in np.unique(y_tr):
-            fit = np.flatnonzero((floors != f) & (y_tr != c))
-            pos = np.flatnonzero((floors == f) & (y_tr != c))
-            neg = np.flatnonzero(y_tr == c)
-            if len(fit) and len(pos) and len(neg):
-                tasks.append((_subsample(fit, max_fit, rng), pos, neg))
-    if not tasks:  # one floor: hold out a class, score on the same floor (in-sample)
-        for c in np.unique(y_tr):
-            fit = np.flatnonzero(y_tr != c)
-            tasks.append((_subsample(fit, max_fit, rng), fit, np.flatnonzero(y_tr == c)))
-    best = None
-    for nu, g in grid:
-        aucs = []
-        for fit, pos, neg in tasks:
-            model = _ocsvm(nu, g).fit(f_tr[fit])
-            aucs.append(
-                _auc(model.decision_function(f_tr[pos]), model.decision_function(f_tr[neg]))
-            )
-        score = float(np.mean(aucs))
-        if best is None or score > best[0]:
-            best = (score, nu, g)
-    rows.append(
-        finish(
-            "cv_train_floors",
-            best[1],
-            best[2],
-            {"cv_auc": best[0], "cv_tasks": len(tasks)},
-            time.perf_counter() - t0 + t_feat,
-            "RBF one-class SVM; nu and gamma chosen on the training floors only (each known "
-            "class in turn held out as pseudo-novel on a held-out floor)",
-        )
-    )
-    return rows
-
-
 def feature_list() -> list[str]:
     """The geometric feature names used by the SVM baselines."""
     return feature_names()

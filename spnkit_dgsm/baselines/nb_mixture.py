@@ -18,6 +18,7 @@ floor, keep the best K (ties: the smaller K).
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from typing import Any
 
@@ -160,3 +161,32 @@ def select_components(cells: np.ndarray, labels: np.ndarray, floors: np.ndarray,
         scores[int(k)] = mean_per_class_recall(labels[held], model.predict(cells[held]))
     best = max(scores, key=lambda k: (scores[k], -k))
     return best, scores
+
+
+_FITTED: dict[bytes, tuple[NBMixture, dict[str, Any]]] = {}
+
+
+def fit_selected_mixture(train_ds: Any, classes: Sequence[str], seed: int = 0,
+                         quick: bool = False) -> tuple[NBMixture, dict[str, Any]]:
+    """The mixture with K chosen on ``train_ds``'s floors (:func:`select_components`),
+    refitted on all of ``train_ds``'s places of ``classes``; ``(model, info)``.
+
+    Memoised by the training data's content, so the classification and novelty rows of
+    a fold share one model (the last 4 fits are kept).
+    """
+    labels = np.asarray(train_ds.label).astype(str)
+    keep = np.isin(labels, list(classes))
+    polar = np.asarray(train_ds.polar)[keep]
+    floors = np.asarray(train_ds.floor)[keep]
+    key = hashlib.blake2b(polar.tobytes() + labels[keep].tobytes() + floors.tobytes()
+                          + repr((seed, quick)).encode(), digest_size=16).digest()
+    if key not in _FITTED:
+        grid = QUICK_NB_COMPONENT_GRID if quick else NB_COMPONENT_GRID
+        k, scores = select_components(polar, labels[keep], floors, grid, seed=seed)
+        model = NBMixture(k, seed=seed).fit(polar, labels[keep])
+        info = {"K": k, "K_grid": list(grid), "held_out_rate": {str(a): b for a, b in scores.items()},
+                "em_iterations": len(model.history_) - 1, "smoothing": model.smoothing}
+        while len(_FITTED) >= 4:
+            _FITTED.pop(next(iter(_FITTED)))
+        _FITTED[key] = (model, info)
+    return _FITTED[key]
