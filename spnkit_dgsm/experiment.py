@@ -22,11 +22,20 @@ from typing import Any
 import numpy as np
 
 from .baselines.completion import make_view_masks
-from .metrics import classification_rate, roc
+from .metrics import accuracy, classification_rate, roc
 from .model import DGSM, entropy
 from .tasks.queries import novelty
 
-__all__ = ["ProtocolOptions", "floor_split", "run_protocol"]
+__all__ = ["HOW_CHOSEN", "ProtocolOptions", "floor_split", "run_protocol", "run_turned_frames"]
+
+#: the report's "how chosen" column for the DGSM rows and for each baseline selection
+HOW_CHOSEN = {
+    "DGSM": "dev building (simulator seed 1)",
+    "DGSM (paper settings)": "paper (authors' settings, DGSM.paper())",
+    "test_floor": "on the test floor (paper's protocol; optimistic)",
+    "cv_train_floors": "CV on training floors",
+    "fixed": "fixed, not tuned",
+}
 
 @dataclass
 class ProtocolOptions:
@@ -45,6 +54,13 @@ class ProtocolOptions:
         default_factory=lambda: {"width": 16, "epochs": 20, "steps": 200}
     )
     gan_max_test: int | None = 200
+    #: also fit DGSM.paper() per fold (the "DGSM (paper settings)" rows), with these overrides
+    paper_row: bool = True
+    paper_params: dict[str, Any] = field(default_factory=dict)
+    #: quarter turns of each floor's map frame for the "turned frames" table
+    turned_floor_turns: tuple[int, ...] = (0, 2, 0, 2)
+    #: folds of the turned-frames table (None: all); DGSM and the classification baselines
+    turned_folds: int | None = 2
 
 
 def floor_split(dataset, test_floor: int):
@@ -62,17 +78,35 @@ def _progress(total: int, desc: str, enabled: bool):
     return tqdm(total=total, desc=desc, disable=not enabled, leave=False)
 
 
-def _dgsm_fold(
-    train, test, novel, masks: np.ndarray, opts: ProtocolOptions, fold: int
-) -> dict[str, Any]:
-    params = dict(opts.model_params)
+def _fit_dgsm(train, opts: ProtocolOptions, fold: int, paper: bool = False):
+    """(fitted model, fit seconds); ``paper``: the authors' settings (DGSM.paper())."""
+    params = dict(opts.paper_params if paper else opts.model_params)
     params.setdefault("seed", opts.seed + fold)
     if opts.quick:
         params.setdefault("max_iter", 10)
-        params.setdefault("refine_iter", 2)
+        params.setdefault("refine_iter", 0 if paper else 2)
     t0 = time.perf_counter()
-    model = DGSM(**params).fit(train.polar, train.label)
-    t_fit = time.perf_counter() - t0
+    model = (DGSM.paper(**params) if paper else DGSM(**params)).fit(train.polar, train.label)
+    return model, time.perf_counter() - t0
+
+
+def _paper_fold(train, test, novel, opts: ProtocolOptions, fold: int) -> dict[str, Any]:
+    """Classification and novelty of DGSM.paper() on one fold."""
+    model, t_fit = _fit_dgsm(train, opts, fold, paper=True)
+    pred = model.predict(test.polar)
+    rate, _, cm = classification_rate(test.label, pred, list(model.classes_))
+    out = {"classification_rate": rate, "accuracy": accuracy(test.label, pred),
+           "confusion": cm.astype(float).tolist(), "fit_seconds": t_fit,
+           "n_hard_iter": int(model.n_hard_iter_), "auc": None}
+    if len(novel):
+        out["auc"] = roc(model.score_samples(test.polar), model.score_samples(novel.polar))["auc"]
+    return out
+
+
+def _dgsm_fold(
+    train, test, novel, masks: np.ndarray, opts: ProtocolOptions, fold: int
+) -> dict[str, Any]:
+    model, t_fit = _fit_dgsm(train, opts, fold)
     classes = list(model.classes_)
 
     # classification
@@ -112,6 +146,7 @@ def _dgsm_fold(
         "history": [float(h) for h in model.history_],
         "n_hard_iter": int(model.n_hard_iter_),
         "classification_rate": rate,
+        "accuracy": accuracy(test.label, pred),
         "per_class_recall": recalls,
         "confusion": cm.astype(float).tolist(),
         "entropy_mean": float(np.mean(entropy(proba))),
@@ -194,6 +229,9 @@ def run_protocol(
         masks = make_view_masks(len(test), seed=10_000 + opts.seed * 100 + k, bins=opts.mask_bins)
         bar.set_postfix_str(f"floor {f}: DGSM")
         res = _dgsm_fold(train, test, novel, masks, opts, k)
+        if opts.paper_row:
+            bar.set_postfix_str(f"floor {f}: DGSM (paper settings)")
+            res["paper"] = _paper_fold(train, test, novel, opts, k)
         res["floor"] = f
         res["n_train"], res["n_test"], res["n_novel"] = len(train), len(test), len(novel)
         if opts.baselines:
@@ -214,85 +252,156 @@ def _mean_std(values: list[float]) -> tuple[float, float]:
     return float(a.mean()), float(a.std())
 
 
-def summarise(folds: list[dict], seconds: float) -> dict[str, Any]:
-    """Aggregate fold results (means/stds, pooled ROC) into the report's numbers."""
-    classes = folds[0]["classes"]
-    summary: dict[str, Any] = {"classes": classes, "seconds": seconds, "folds": []}
-    rows_cls = {"DGSM": [f["classification_rate"] for f in folds]}
-    rows_nov = {"DGSM": [f["novelty"]["auc"] for f in folds]}
-    rows_cmp = {
-        "DGSM": [f["completion"]["accuracy"] for f in folds],
-        "DGSM (per-cell marginal argmax)": [f["completion"]["marginal_accuracy"] for f in folds],
-    }
-    cmp_time = {
-        "DGSM": [f["completion"]["seconds_per_completion"] for f in folds],
-        "DGSM (per-cell marginal argmax)": [
-            f["completion"]["seconds_per_marginal_completion"] for f in folds
-        ],
-    }
-    cms = {"DGSM": np.sum([np.asarray(f["confusion"]) for f in folds], axis=0)}
+def _row_key(row: dict) -> str:
+    return row["method"] + (f" ({row['selection']})" if row.get("selection") else "")
+
+
+def _how(row: dict) -> str:
+    """A baseline row's "how chosen": its own ``how_chosen``, else from its selection."""
+    if row.get("how_chosen"):
+        return row["how_chosen"]
+    return HOW_CHOSEN.get(row.get("selection") or "fixed", str(row.get("selection")))
+
+
+def _confusion_accuracy(cm: Any) -> float:
+    cm = np.asarray(cm, dtype=float)
+    return float(np.trace(cm) / cm.sum()) if cm.sum() else float("nan")
+
+
+class _Table:
+    """Per-row values over folds, plus each row's note and how it was chosen."""
+
+    def __init__(self) -> None:
+        self.values: dict[str, list] = {}
+        self.notes: dict[str, str] = {}
+        self.how: dict[str, str] = {}
+
+    def add(self, key: str, value: Any, note: str = "", how: str = "") -> None:
+        self.values.setdefault(key, []).append(value)
+        self.notes.setdefault(key, note)
+        self.how.setdefault(key, how)
+
+    def stats(self) -> dict[str, tuple]:
+        return {k: _mean_std(v) + (v,) for k, v in self.values.items()}
+
+
+def _classification_tables(folds: list[dict]) -> tuple[_Table, _Table, dict]:
+    """(mean per-class recall, plain rate, summed confusions) of DGSM, paper row, baselines."""
+    rate, plain = _Table(), _Table()
+    cms: dict[str, Any] = {}
+    dev = HOW_CHOSEN["DGSM"]
+    for f in folds:
+        rate.add("DGSM", f["classification_rate"], "argmax_y P(y|x)", dev)
+        plain.add("DGSM", f.get("accuracy", _confusion_accuracy(f["confusion"])))
+        cms["DGSM"] = cms.get("DGSM", 0) + np.asarray(f["confusion"])
+        if f.get("paper"):
+            key = "DGSM (paper settings)"
+            rate.add(key, f["paper"]["classification_rate"], "hard EM only (sums up, max down, "
+                     "unweighted), 20 pseudo-counts per edge, no smoothing, tol 0.05; argmax_y "
+                     "log P(x|y) + log P(y)", HOW_CHOSEN[key])
+            plain.add(key, f["paper"]["accuracy"])
+        for row in (f.get("baselines") or {}).get("classification", []):
+            key = _row_key(row)
+            rate.add(key, row["classification_rate"], row.get("note", ""), _how(row))
+            if row.get("confusion") is not None:
+                plain.add(key, _confusion_accuracy(row["confusion"]))
+                cms[key] = cms.get(key, 0) + np.asarray(row["confusion"], dtype=float)
+    return rate, plain, cms
+
+
+def _novelty_table(folds: list[dict]) -> tuple[_Table, dict]:
+    nov, rocs = _Table(), {}
+    for f in folds:
+        nov.add("DGSM", f["novelty"]["auc"], "log P(x) = log sum_y P(y) P(x|y); no parameters",
+                HOW_CHOSEN["DGSM"])
+        if f.get("paper"):
+            nov.add("DGSM (paper settings)", f["paper"]["auc"], "log P(x) of the paper-settings "
+                    "model", HOW_CHOSEN["DGSM (paper settings)"])
+        for row in (f.get("baselines") or {}).get("novelty", []):
+            key = _row_key(row)
+            nov.add(key, row["auc"], row.get("note", ""), _how(row))
+            if "known_scores" in row:
+                r = rocs.setdefault(key, {"known": [], "novel": []})
+                r["known"].extend(row["known_scores"])
+                r["novel"].extend(row["novel_scores"])
     pooled_known = np.concatenate([f["novelty"]["known_scores"] for f in folds])
     pooled_novel = np.concatenate([f["novelty"]["novel_scores"] for f in folds])
-    rocs = {}
-    if pooled_novel.size:
-        rocs["DGSM"] = roc(pooled_known, pooled_novel)
-    dev = "defaults chosen on a separate development building (simulator seed 1)"
-    notes: dict[str, dict[str, str]] = {
-        "classification": {"DGSM": dev + "; argmax_y P(y|x)"},
-        "novelty": {"DGSM": "log P(x) = log sum_y P(y) P(x|y); no parameters"},
-        "completion": {
-            "DGSM": "MPE: one max-product upward and one downward pass, as in the paper",
-            "DGSM (per-cell marginal argmax)": "beyond the paper: same model, each masked cell "
-            "set to the argmax of its marginal posterior (one derivative pass)",
-        },
-    }
+    out = {"DGSM": roc(pooled_known, pooled_novel)} if pooled_novel.size else {}
+    out.update({k: roc(r["known"], r["novel"]) for k, r in rocs.items() if r["novel"]})
+    return nov, out
+
+
+def _completion_table(folds: list[dict]) -> tuple[_Table, dict]:
+    cmp_, times = _Table(), {}
+    marginal = "DGSM (per-cell marginal argmax)"
     for f in folds:
-        b = f.get("baselines")
-        if not b:
-            continue
-        for row in b["classification"]:
-            key = row["method"] + (f" ({row['selection']})" if row.get("selection") else "")
-            rows_cls.setdefault(key, []).append(row["classification_rate"])
-            notes["classification"].setdefault(key, row.get("note", ""))
-            if row.get("confusion") is not None:
-                cm = np.asarray(row["confusion"], dtype=float)
-                cms[key] = cms.get(key, 0) + cm
-        for row in b["novelty"]:
-            key = row["method"] + (f" ({row['selection']})" if row.get("selection") else "")
-            rows_nov.setdefault(key, []).append(row["auc"])
-            notes["novelty"].setdefault(key, row.get("note", ""))
-            if "known_scores" in row:
-                rocs.setdefault(key, {"known": [], "novel": []})
-                rocs[key]["known"].extend(row["known_scores"])
-                rocs[key]["novel"].extend(row["novel_scores"])
-        for row in b["completion"]:
+        c = f["completion"]
+        cmp_.add("DGSM", c["accuracy"], "MPE: one max-product upward and one downward pass, as "
+                 "in the paper", HOW_CHOSEN["DGSM"])
+        cmp_.add(marginal, c["marginal_accuracy"], "beyond the paper: same model, each masked "
+                 "cell set to the argmax of its marginal posterior (one derivative pass)",
+                 HOW_CHOSEN["DGSM"])
+        times.setdefault("DGSM", []).append(c["seconds_per_completion"])
+        times.setdefault(marginal, []).append(c["seconds_per_marginal_completion"])
+        for row in (f.get("baselines") or {}).get("completion", []):
             key = row["method"]
-            rows_cmp.setdefault(key, []).append(row["accuracy"])
-            cmp_time.setdefault(key, []).append(row.get("seconds_per_completion"))
-            notes["completion"].setdefault(key, row.get("note", ""))
-    for key, r in list(rocs.items()):
-        if "known" in r and r["novel"]:
-            rocs[key] = roc(r["known"], r["novel"])
-        elif "known" in r:
-            del rocs[key]
-    summary["classification"] = {k: _mean_std(v) + (v,) for k, v in rows_cls.items()}
-    summary["novelty"] = {k: _mean_std(v) + (v,) for k, v in rows_nov.items()}
-    summary["completion"] = {k: _mean_std(v) + (v,) for k, v in rows_cmp.items()}
-    summary["completion_seconds"] = {
-        k: float(np.nanmedian([t for t in v if t is not None])) if any(t is not None for t in v) else None
-        for k, v in cmp_time.items()
+            cmp_.add(key, row["accuracy"], row.get("note", ""), _how(row))
+            times.setdefault(key, []).append(row.get("seconds_per_completion"))
+    seconds = {k: float(np.nanmedian([t for t in v if t is not None]))
+               if any(t is not None for t in v) else None for k, v in times.items()}
+    return cmp_, seconds
+
+
+def summarise(folds: list[dict], seconds: float) -> dict[str, Any]:
+    """Aggregate fold results (means/stds, pooled ROC) into the report's numbers."""
+    rate, plain, cms = _classification_tables(folds)
+    nov, rocs = _novelty_table(folds)
+    cmp_, cmp_seconds = _completion_table(folds)
+    return {
+        "classes": folds[0]["classes"],
+        "seconds": seconds,
+        "classification": rate.stats(),
+        "classification_accuracy": plain.stats(),
+        "novelty": nov.stats(),
+        "completion": cmp_.stats(),
+        "completion_seconds": cmp_seconds,
+        "confusion": {k: (cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)).tolist()
+                      for k, cm in cms.items()},
+        "roc": rocs,
+        "notes": {"classification": rate.notes, "novelty": nov.notes, "completion": cmp_.notes},
+        "how_chosen": {"classification": rate.how, "novelty": nov.how, "completion": cmp_.how},
+        "folds": [{k: v for k, v in f.items() if k != "model"} for f in folds],
     }
-    summary["confusion"] = {
-        k: (cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)).tolist() for k, cm in cms.items()
-    }
-    summary["roc"] = rocs
-    summary["notes"] = notes
-    for f in folds:
-        summary["folds"].append(
-            {
-                k: v
-                for k, v in f.items()
-                if k not in ("model",)
-            }
-        )
-    return summary
+
+
+def run_turned_frames(dataset, options: ProtocolOptions | None = None) -> dict[str, Any]:
+    """Classification of DGSM and the classification baselines on a building whose floors'
+    map frames are turned (``dataset``), over the first ``options.turned_folds`` folds."""
+    from . import baselines
+
+    opts = options or ProtocolOptions()
+    known = dataset.known_mask()
+    floors = sorted(int(f) for f in np.unique(dataset.floor[known]))[: opts.turned_folds]
+    folds = []
+    t0 = time.perf_counter()
+    bar = _progress(len(floors), "turned frames", opts.progress)
+    for k, f in enumerate(floors):
+        train, test, _ = floor_split(dataset, f)
+        model, t_fit = _fit_dgsm(train, opts, k)
+        pred = model.predict(test.polar)
+        rate, _, cm = classification_rate(test.label, pred, list(model.classes_))
+        fold = {"classes": list(model.classes_), "classification_rate": rate,
+                "accuracy": accuracy(test.label, pred), "confusion": cm.tolist(),
+                "fit_seconds": t_fit, "floor": f}
+        if opts.baselines:
+            fold["baselines"] = {"classification": baselines.run_classification_baselines(
+                train, test, seed=opts.seed + k, quick=opts.quick)}
+        folds.append(fold)
+        bar.update(1)
+    bar.close()
+    rate, plain, _ = _classification_tables(folds)
+    return {"floors": floors, "seconds": time.perf_counter() - t0,
+            "floor_turns_deg": [int(t) * 90 for t in opts.turned_floor_turns],
+            "classification": rate.stats(), "classification_accuracy": plain.stats(),
+            "how_chosen": rate.how}
+

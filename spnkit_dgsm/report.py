@@ -143,32 +143,124 @@ def _pct(m: float, s: float) -> str:
     return f"{100 * m:.1f} ± {100 * s:.1f}"
 
 
-def _tables(summary: dict) -> dict[str, list[list[str]]]:
-    paper_cls = {"DGSM": "92.7 ± 6.2", "SVM (geometric features) (test_floor)": "85.9 ± 5.4"}
-    cls = [["method", "classification rate % (mean ± std over folds)", "paper", "how chosen"]]
+PAPER_CLASSIFICATION_ROWS = {"dgsm_classification": ("DGSM (paper settings)", "DGSM"),
+                             "svm_classification": ("SVM (geometric features) (test_floor)",)}
+PAPER_NOVELTY_ROWS = {"dgsm_novelty_auc": ("DGSM (paper settings)", "DGSM"),
+                      "ocsvm_novelty_auc": ("one-class SVM (geometric features) (test_floor)",)}
+PAPER_COMPLETION_ROWS = {"dgsm_completion": ("DGSM",), "dcgan_completion": ("dcgan (cartesian)",)}
+#: the paper's name of each reported row, for a "(not run)" row when ours is missing
+PAPER_ROW_NAMES = {"dgsm_classification": "DGSM", "svm_classification": "SVM (geometric features)",
+                   "dgsm_novelty_auc": "DGSM", "ocsvm_novelty_auc": "one-class SVM",
+                   "dgsm_completion": "DGSM", "dcgan_completion": "DCGAN"}
+DCGAN_MISSING = "DCGAN (not run: needs `pip install torch==2.13.0` and the plugin)"
+DCGAN_NOT_ASKED = "DCGAN (not run: pass --with-gan)"
+
+
+def _paper_value(key: str) -> str:
+    from .paper import PAPER_RESULTS
+
+    m, s = PAPER_RESULTS[key]
+    text = f"{m:g}" if s is None else f"{m:g} ± {s:g}"
+    return text + (" (edge-square mask)" if key == "dcgan_completion" else "")
+
+
+def dcgan_installed() -> bool:
+    from .baselines.registry import completion_baselines
+
+    try:
+        return "dcgan" in completion_baselines()
+    except Exception:  # a broken plugin set-up: report the row as not run
+        return False
+
+
+def _paper_column(rows: dict, paper_rows: dict[str, tuple[str, ...]]) -> tuple[dict, list]:
+    """({row key: paper value}, [(name, paper value) of paper rows we did not run])."""
+    column, missing = {}, []
+    for key, candidates in paper_rows.items():
+        found = next((c for c in candidates if c in rows), None)
+        if found is not None:
+            column[found] = _paper_value(key)
+        elif key == "dcgan_completion":
+            missing.append((DCGAN_NOT_ASKED if dcgan_installed() else DCGAN_MISSING,
+                            _paper_value(key)))
+        else:
+            missing.append((f"{PAPER_ROW_NAMES[key]} (not run)", _paper_value(key)))
+    return column, missing
+
+
+def _how(summary: dict, table: str, key: str) -> str:
+    return summary.get("how_chosen", {}).get(table, {}).get(key, "")
+
+
+def _classification_rows(summary: dict) -> list[list[str]]:
+    rows = [["method", "classification rate % (mean per-class recall, the paper's metric)",
+             "plain rate % (fraction correct)", "paper", "how chosen", "notes"]]
+    paper, missing = _paper_column(summary["classification"], PAPER_CLASSIFICATION_ROWS)
+    plain = summary.get("classification_accuracy", {})
     for k, (m, s, _v) in summary["classification"].items():
-        note = summary["notes"]["classification"].get(k, "")
-        cls.append([k, _pct(m, s), paper_cls.get(k, ""), note])
-    nov = [["method", "AUC (mean ± std over folds)", "pooled AUC", "paper", "how chosen"]]
-    paper_nov = {"DGSM": "0.81", "one-class SVM (geometric features) (test_floor)": "0.76"}
+        pm, ps = plain.get(k, (float("nan"), float("nan")))[:2]
+        rows.append([k, _pct(m, s), _pct(pm, ps), paper.get(k, ""),
+                     _how(summary, "classification", k),
+                     summary["notes"]["classification"].get(k, "")])
+    rows += [[name, "", "", value, "paper", ""] for name, value in missing]
+    return rows
+
+
+def _tables(summary: dict) -> dict[str, list[list[str]]]:
+    cls = _classification_rows(summary)
+    nov = [["method", "AUC (mean ± std over folds)", "pooled AUC", "paper", "how chosen", "notes"]]
+    paper, missing = _paper_column(summary["novelty"], PAPER_NOVELTY_ROWS)
     for k, (m, s, _v) in summary["novelty"].items():
         pooled = summary["roc"].get(k, {}).get("auc")
         nov.append([
             k,
             "n/a" if np.isnan(m) else f"{m:.3f} ± {s:.3f}",
             "" if pooled is None else f"{pooled:.3f}",
-            paper_nov.get(k, ""),
+            paper.get(k, ""),
+            _how(summary, "novelty", k),
             summary["notes"]["novelty"].get(k, ""),
         ])
-    cmp_ = [["method", "masked cells correct % (mean ± std)", "ms per completion", "paper", "notes"]]
-    paper_cmp = {"DGSM": "77.1 ± 1.0", "dcgan (cartesian)": "75.8 ± 1.5 (edge-square mask)"}
+    nov += [[name, "", "", value, "paper", ""] for name, value in missing]
+    cmp_ = [["method", "masked cells correct % (mean ± std)", "ms per completion", "paper",
+             "how chosen", "notes"]]
+    paper, missing = _paper_column(summary["completion"], PAPER_COMPLETION_ROWS)
     for k, (m, s, _v) in summary["completion"].items():
         t = summary["completion_seconds"].get(k)
         cmp_.append([
-            k, _pct(m, s), "" if t is None else f"{1000 * t:.2f}", paper_cmp.get(k, ""),
-            summary["notes"]["completion"].get(k, ""),
+            k, _pct(m, s), "" if t is None else f"{1000 * t:.2f}", paper.get(k, ""),
+            _how(summary, "completion", k), summary["notes"]["completion"].get(k, ""),
         ])
-    return {"classification": cls, "novelty": nov, "completion": cmp_}
+    cmp_ += [[name, "", "", value, "paper", ""] for name, value in missing]
+    out = {"classification": cls, "novelty": nov, "completion": cmp_}
+    if summary.get("turned"):
+        out["turned"] = _turned_rows(summary)
+    return out
+
+
+def _turned_rows(summary: dict) -> list[list[str]]:
+    t = summary["turned"]
+    rows = [["method", "classification rate % (mean per-class recall)",
+             "plain rate % (fraction correct)", "how chosen"]]
+    for k, (m, s, _v) in t["classification"].items():
+        pm, ps = t["classification_accuracy"].get(k, (float("nan"), float("nan")))[:2]
+        rows.append([k, _pct(m, s), _pct(pm, ps), t["how_chosen"].get(k, "")])
+    return rows
+
+
+def _turned_text(summary: dict) -> str:
+    t = summary["turned"]
+    return (f"The same protocol on the building with each floor's map frame turned by "
+            f"{t['floor_turns_deg']} degrees (the simulator option `floor_turns`); to keep "
+            f"`reproduce` short it runs only the folds with test floors {t['floors']}, and only "
+            f"DGSM (current defaults) and the classification baselines "
+            f"({t['seconds']:.0f} s).")
+
+
+def _md_turned(summary: dict, tables: dict) -> list[str]:
+    if "turned" not in tables:
+        return []
+    return ["## Turned frames (robustness)", _turned_text(summary), "",
+            _md_table(tables["turned"]), ""]
 
 
 def _md_table(rows: list[list[str]]) -> str:
@@ -243,6 +335,7 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
         "## Completion of a masked 90-degree view",
         _md_table(tables["completion"]),
         "",
+        *_md_turned(summary, tables),
         "## Per fold",
         _md_table(fold_rows),
         "",
@@ -269,6 +362,8 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
         "<h2>Novelty detection</h2>", _html_table(tables["novelty"]),
         "<ul>" + "".join(f"<li>{html.escape(t[2:])}</li>" for t in thr) + "</ul>",
         "<h2>Completion of a masked 90-degree view</h2>", _html_table(tables["completion"]),
+        *([f"<h2>Turned frames (robustness)</h2><p>{html.escape(_turned_text(summary))}</p>",
+           _html_table(tables["turned"])] if "turned" in tables else []),
         "<h2>Per fold</h2>", _html_table(fold_rows),
         "<h2>Timing</h2><ul>" + "".join(f"<li>{html.escape(t[2:])}</li>" for t in online) + "</ul>",
         "<h2>Figures</h2>",

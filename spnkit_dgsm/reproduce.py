@@ -56,10 +56,16 @@ def reproduce(
     max_iter: int | None = None,
     progress: bool = True,
     gan: bool = False,
+    turned: bool = True,
+    paper_row: bool = True,
 ) -> dict[str, Any]:
-    """Run the protocol and write the report; returns the summary dict."""
+    """Run the protocol and write the report; returns the summary dict.
+
+    ``turned``: also the "turned frames" table (simulated data only: the same building
+    with turned floor frames); ``paper_row``: also DGSM.paper() on every fold.
+    """
     from .data import default_dataset
-    from .experiment import ProtocolOptions, run_protocol
+    from .experiment import ProtocolOptions, run_protocol, run_turned_frames
     from .report import write_report
 
     t0 = time.perf_counter()
@@ -75,9 +81,15 @@ def reproduce(
         params["max_iter"] = max_iter
     opts = ProtocolOptions(
         seed=seed, quick=quick, baselines=baselines, model_params=params, progress=progress,
-        gan=gan,
+        gan=gan, paper_row=paper_row,
     )
     summary = run_protocol(dataset, opts)
+    if turned and data is None:
+        turned_ds = default_dataset(cache_dir=cache_dir, quick=quick, progress=progress,
+                                    floor_turns=list(opts.turned_floor_turns))
+        if quick:
+            opts.turned_folds = 1
+        summary["turned"] = run_turned_frames(turned_ds, opts)
     counts = {}
     for lab in dataset.label:
         counts[str(lab)] = counts.get(str(lab), 0) + 1
@@ -114,6 +126,10 @@ def add_command(subparsers) -> None:
                    help="also train the DCGAN completion baseline (plugins/spnkit-dcgan, needs "
                         "torch==2.13.0; reduced width 16; adds several minutes per fold)")
     p.add_argument("--cache-dir", help="where the simulated data set is cached")
+    p.add_argument("--no-turned", action="store_true",
+                   help="skip the turned-frames robustness table (simulated data only)")
+    p.add_argument("--no-paper-row", action="store_true",
+                   help="skip the DGSM (paper settings) rows (one more DGSM fit per fold)")
     p.set_defaults(func=_run_cli)
 
 
@@ -129,6 +145,8 @@ def _run_cli(args) -> int:
         max_iter=args.max_iter,
         progress=True,
         gan=args.with_gan,
+        turned=not args.no_turned,
+        paper_row=not args.no_paper_row,
     )
     cls = summary["classification"]["DGSM"]
     print(f"DGSM classification rate: {100 * cls[0]:.1f} ± {100 * cls[1]:.1f} %")

@@ -12,7 +12,7 @@ from spnkit_dgsm.data import Dataset, GridMap, polar_from_map
 from spnkit_dgsm.data.mapping import cast_rays
 from spnkit_dgsm.online import PlaceTracker
 
-from .conftest import CLASSES, toy_grid
+from .conftest import CLASSES, SMALL, toy_grid
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +90,8 @@ def test_place_tracker_builds_the_map_and_classifies_online(small_model):
 
 
 def test_protocol_and_report_on_a_tiny_two_floor_set(tmp_path):
-    from spnkit_dgsm.experiment import ProtocolOptions, run_protocol
-    from spnkit_dgsm.report import write_report
+    from spnkit_dgsm.experiment import ProtocolOptions, run_protocol, run_turned_frames
+    from spnkit_dgsm.report import DCGAN_MISSING, DCGAN_NOT_ASKED, dcgan_installed, write_report
 
     rng = np.random.default_rng(0)
     grids, labels, floors = [], [], []
@@ -102,14 +102,39 @@ def test_protocol_and_report_on_a_tiny_two_floor_set(tmp_path):
                 labels.append(c)
                 floors.append(floor)
     ds = Dataset(np.stack(grids), label=labels, floor=floors)
-    opts = ProtocolOptions(baselines=False, progress=False, model_params={
-        "shared_views": True, "max_iter": 3, "refine_iter": 1})
+    small = {**SMALL, "shared_views": True, "max_iter": 3, "refine_iter": 1}
+    opts = ProtocolOptions(baselines=False, progress=False, model_params=small,
+                           paper_params={**SMALL, "max_iter": 1}, turned_folds=1)
     summary = run_protocol(ds, opts)
     assert len(summary["folds"]) == 2
-    assert 0.0 <= summary["classification"]["DGSM"][0] <= 1.0
+    # the plain rate is the fraction correct of each fold's confusion matrix
+    for key, fold_key in (("DGSM", None), ("DGSM (paper settings)", "paper")):
+        cms = [np.asarray((f[fold_key] if fold_key else f)["confusion"]) for f in summary["folds"]]
+        assert summary["classification_accuracy"][key][2] == pytest.approx(
+            [np.trace(c) / c.sum() for c in cms])
+    # turned frames: floor 1 seen turned by 180 degrees (a roll of half the angle bins)
+    turned = Dataset(np.where(np.asarray(floors)[:, None, None] == 1,
+                              np.roll(np.stack(grids), 28, axis=2), np.stack(grids)),
+                     label=labels, floor=floors)
+    summary["turned"] = run_turned_frames(turned, opts)
+    assert summary["turned"]["floors"] == [0]
     path = write_report(summary, tmp_path / "report", {"data": "toy"})
     text = path.read_text()
-    assert "| DGSM |" in text and "Novelty" in text
+    sections = {part.split("\n", 1)[0]: {
+        line.split(" | ")[0][2:]: line.split(" | ") for line in part.splitlines()
+        if line.startswith("| ")} for part in text.split("\n## ")}
+    cls, nov = sections["Semantic place classification"], sections["Novelty detection"]
+    cmp_ = sections["Completion of a masked 90-degree view"]
+    assert "Turned frames (robustness)" in sections
+    assert cls["DGSM (paper settings)"][3] == "92.7 ± 6.2"
+    assert cls["DGSM (paper settings)"][4].startswith("paper")
+    assert cls["DGSM"][3] == "" and cls["DGSM"][4] == "dev building (simulator seed 1)"
+    assert nov["DGSM (paper settings)"][3] == "0.81" and cmp_["DGSM"][3] == "77.14 ± 1"
+    # paper rows this run did not make still show the paper's numbers
+    assert cls["SVM (geometric features) (not run)"][3] == "85.9 ± 5.4"
+    assert nov["one-class SVM (not run)"][3] == "0.76"
+    dcgan = DCGAN_NOT_ASKED if dcgan_installed() else DCGAN_MISSING
+    assert cmp_[dcgan][3] == "75.84 ± 1.5 (edge-square mask)"
     for fig in ("confusion.png", "roc.png", "generated.png", "completions.png", "training.png"):
         assert (tmp_path / "report" / fig).stat().st_size > 1000
     assert (tmp_path / "report" / "report.html").exists()
