@@ -46,7 +46,7 @@ from spnkit_dgsm.experiment import floor_split
 from spnkit_dgsm.metrics import accuracy, mean_per_class_recall
 
 DEV_SEED = 1
-ALIGNED = [0, 0, 0, 0]
+ALIGNED = "aligned"  # the simulator's floor_turns
 
 #: DGSM() parameters before issue 11 (model.py at 9293cd8), pinned
 OLD_DEFAULTS: dict[str, Any] = {

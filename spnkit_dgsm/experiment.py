@@ -57,8 +57,8 @@ class ProtocolOptions:
     #: also fit DGSM.paper() per fold (the "DGSM (paper settings)" rows), with these overrides
     paper_row: bool = True
     paper_params: dict[str, Any] = field(default_factory=dict)
-    #: quarter turns of each floor's map frame for the "turned frames" table
-    turned_floor_turns: tuple[int, ...] = (0, 2, 0, 2)
+    #: the simulator's ``floor_turns`` for the "turned frames" table (half the floors at 180)
+    turned_floor_turns: Any = "turned"
     #: folds of the turned-frames table (None: all); DGSM and the classification baselines
     turned_folds: int | None = 2
 
@@ -401,7 +401,8 @@ def run_turned_frames(dataset, options: ProtocolOptions | None = None) -> dict[s
     bar.close()
     rate, plain, _ = _classification_tables(folds)
     return {"floors": floors, "seconds": time.perf_counter() - t0,
-            "floor_turns_deg": [int(t) * 90 for t in opts.turned_floor_turns],
+            "floor_turns_deg": (getattr(dataset, "metadata", None) or {}).get(
+                "parameters", {}).get("floor_turns_deg", opts.turned_floor_turns),
             "classification": rate.stats(), "classification_accuracy": plain.stats(),
             "how_chosen": rate.how}
 

@@ -249,8 +249,9 @@ def _turned_rows(summary: dict) -> list[list[str]]:
 
 def _turned_text(summary: dict) -> str:
     t = summary["turned"]
-    return (f"The same protocol on the building with each floor's map frame turned by "
-            f"{t['floor_turns_deg']} degrees (the simulator option `floor_turns`); to keep "
+    return (f"The same protocol on the building with the floors' map frames turned "
+            f"(degrees per floor: {t['floor_turns_deg']}; the simulator option "
+            f"`floor_turns=\"turned\"`); to keep "
             f"`reproduce` short it runs only the folds with test floors {t['floors']}, and only "
             f"DGSM (current defaults) and the classification baselines "
             f"({t['seconds']:.0f} s).")

@@ -86,7 +86,7 @@ def reproduce(
     summary = run_protocol(dataset, opts)
     if turned and data is None:
         turned_ds = default_dataset(cache_dir=cache_dir, quick=quick, progress=progress,
-                                    floor_turns=list(opts.turned_floor_turns))
+                                    floor_turns=opts.turned_floor_turns)
         if quick:
             opts.turned_folds = 1
         summary["turned"] = run_turned_frames(turned_ds, opts)
