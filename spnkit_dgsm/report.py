@@ -295,15 +295,17 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
     tables = _tables(summary)
     folds = summary["folds"]
     fold_rows = [["fold", "test floor", "train", "test", "novel", "DGSM fit s", "EM iters (hard + soft)",
-                  "class. rate %", "AUC", "completion %"]]
+                  "class. rate %", "AUC", "completion %", "paper-settings fit s (hard EM iters)"]]
     for k, f in enumerate(folds):
         auc = f["novelty"]["auc"]
+        paper = f.get("paper")
         fold_rows.append([
             str(k + 1), str(f["floor"]), str(f["n_train"]), str(f["n_test"]), str(f["n_novel"]),
             f"{f['fit_seconds']:.1f}",
             f"{f['n_hard_iter']} + {max(len(f['history']) - 1 - f['n_hard_iter'], 0)}",
             f"{100 * f['classification_rate']:.1f}", "n/a" if auc is None else f"{auc:.3f}",
             f"{100 * f['completion']['accuracy']:.1f}",
+            f"{paper['fit_seconds']:.1f} ({paper['n_hard_iter']})" if paper else "not run",
         ])
     online = [
         f"- classification + novelty: {1000 * np.median([f['seconds_per_classification'] for f in folds]):.2f} ms per grid (batched, median over folds)",

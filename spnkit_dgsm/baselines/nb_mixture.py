@@ -33,8 +33,8 @@ from ..metrics import mean_per_class_recall
 __all__ = ["NB_COMPONENT_GRID", "NBMixture", "QUICK_NB_COMPONENT_GRID", "select_components"]
 
 #: K values tried on the training floors (the full run and ``quick=True``)
-NB_COMPONENT_GRID: tuple[int, ...] = (1, 2, 4, 8)
-QUICK_NB_COMPONENT_GRID: tuple[int, ...] = (1, 4)
+NB_COMPONENT_GRID: tuple[int, ...] = (1, 2, 4)
+QUICK_NB_COMPONENT_GRID: tuple[int, ...] = (1, 2)
 
 
 class NBMixture:
@@ -48,7 +48,7 @@ class NBMixture:
     """
 
     def __init__(self, n_components: int = 4, *, n_states: int = N_STATES,
-                 smoothing: float = 1.0, max_iter: int = 100, tol: float = 1e-3,
+                 smoothing: float = 1.0, max_iter: int = 50, tol: float = 1e-2,
                  seed: int = 0) -> None:
         if int(n_components) < 1:
             raise ValueError(f"n_components: expected an integer >= 1, got {n_components!r}")

@@ -5,24 +5,5 @@ and large offices, novel-kind rooms, closed filler rooms, side corridors and
 alcoves), explored by a robot with a noisy 180-degree laser; see :mod:`.sim`.
 """
 
-from .sim import (
-    DEFAULT_OPTIONS,
-    GENERATOR_VERSION,
-    Building,
-    Floor,
-    Room,
-    doorway_polygon,
-    simulate,
-    simulate_building,
-)
-
-__all__ = [
-    "DEFAULT_OPTIONS",
-    "GENERATOR_VERSION",
-    "Building",
-    "Floor",
-    "Room",
-    "doorway_polygon",
-    "simulate",
-    "simulate_building",
-]
+from .sim import *  # noqa: F403  (the same public names as before the split)
+from .sim import __all__  # noqa: F401

@@ -37,7 +37,7 @@ class ClassifyTask(Task):
         out = queries.classify(model, _polar(data))
         labels = getattr(data, "label", None)
         if labels is not None:
-            from ..baselines.classify import classification_rate
+            from ..metrics import classification_rate
 
             rate, recalls, _ = classification_rate(labels, out["label"], list(model.classes_))
             out["classification_rate"], out["per_class_recall"] = rate, recalls
