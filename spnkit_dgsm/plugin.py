@@ -32,6 +32,7 @@ from spnkit.plugins import Category
 from spnkit.structure.nodes import Indicator
 
 from . import hookspecs as spnkit_hookspecs
+from .geometry import N_ANGLES, N_RINGS, N_STATES, N_VIEWS
 
 __all__ = ["CLASS_DEFAULTS", "VIEW_DEFAULTS", "dgsm_config_path", "polar_views",
            "spnkit_categories", "spnkit_hookspecs"]
@@ -40,8 +41,8 @@ __all__ = ["CLASS_DEFAULTS", "VIEW_DEFAULTS", "dgsm_config_path", "polar_views",
 spnkit_categories = [Category("completion_baselines", "spnkit_dgsm_register_completion_baselines",
                               "completion baseline")]
 
-RINGS, ANGLES, VIEWS = 21, 56, 8
-POLAR_STATES = 3
+RINGS, ANGLES, VIEWS = N_RINGS, N_ANGLES, N_VIEWS
+POLAR_STATES = N_STATES
 
 VIEW_DEFAULTS = {"decompositions": 1, "subsets": 2, "mixtures": 4, "input_dist": "mixture",
                  "input_mixtures": 4, "top_sums": 14}

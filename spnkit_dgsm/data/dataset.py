@@ -9,13 +9,10 @@ import numpy as np
 
 from spnkit.io import atomic_open
 
+from ..geometry import CART_CELLS, KNOWN_CLASSES, N_ANGLES, N_RINGS, NOVEL_CLASSES
 from .errors import DatasetError
-from .grid import CART_CELLS, N_ANGLES, N_RINGS
 
 __all__ = ["KNOWN_CLASSES", "NOVEL_CLASSES", "Dataset", "DatasetError"]
-
-KNOWN_CLASSES = ("corridor", "doorway", "small_office", "large_office")
-NOVEL_CLASSES = ("kitchen", "meeting_room", "large_meeting_room", "elevator", "living_room")
 
 _FORMAT = "spnkit_dgsm.dataset/1"
 _ARRAYS = ("polar", "cartesian", "scan", "label", "floor", "x", "y", "theta", "room_id")
