@@ -10,6 +10,9 @@ Registers, through the same hooks a third party uses:
 - generator ``dgsm_class``: the dense generator with the paper's per-class defaults
   over the views' outputs (4 decompositions, 4 subsets, 5 mixtures, raw inputs,
   1 top sum);
+- generator ``polar``: a polar region graph over grid cells (contiguous ring x angle
+  regions, several decompositions each, leaf patches; see
+  :mod:`spnkit_dgsm.generators.polar`);
 - leaf kind ``polar_cell``: a three-state indicator cell (unknown 0, empty 1,
   occupied 2; a masked cell is missing and marginalised).
 
@@ -29,6 +32,8 @@ from spnkit import hookimpl
 from spnkit.dsl.schema import Int
 from spnkit.generators import DENSE_OPTIONS, generate_dense
 from spnkit.structure.nodes import Indicator
+
+from .generators.polar import POLAR_OPTIONS, generate_polar
 
 __all__ = ["CLASS_DEFAULTS", "VIEW_DEFAULTS", "dgsm_config_path", "polar_views"]
 
@@ -97,6 +102,9 @@ def spnkit_register_generators(register):
              description="dense generator with the DGSM per-view defaults")
     register("dgsm_class", generate_dense, options=_with_defaults(CLASS_DEFAULTS),
              description="dense generator with the DGSM per-class defaults (over views)")
+    register("polar", generate_polar, options=POLAR_OPTIONS,
+             description="polar region graph: ring x angle regions, several decompositions "
+                         "each (cyclic angles), leaf patches")
 
 
 @hookimpl
