@@ -46,9 +46,15 @@ CLASS_DEFAULTS = {"decompositions": 4, "subsets": 4, "mixtures": 5, "input_dist"
                   "top_sums": 1}
 
 
-def dgsm_config_path() -> Path:
-    """Path of the shipped DGSM structure config (``configs/dgsm.toml``)."""
-    return Path(str(resources.files("spnkit_dgsm") / "configs" / "dgsm.toml"))
+def dgsm_config_path(name: str = "dgsm") -> Path:
+    """Path of a shipped DGSM structure config: ``configs/<name>.toml`` (default ``dgsm``;
+    also ``dgsm_polar``, ``dgsm_polar_grid``)."""
+    path = Path(str(resources.files("spnkit_dgsm") / "configs" / f"{name}.toml"))
+    if not path.is_file():
+        shipped = sorted(p.stem for p in path.parent.glob("*.toml"))
+        raise ValueError(f"dgsm_config_path: no shipped config {name!r}; expected one of "
+                         f"{shipped}")
+    return path
 
 
 def polar_views(n: int, options: dict[str, Any], rng: np.random.Generator) -> list[list[int]]:

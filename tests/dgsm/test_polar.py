@@ -38,8 +38,8 @@ def test_polar_network_is_valid_and_normalised(views):
     built = build(grid_config(2, 4, views=views, leaf_angles=1, sums=2), seed=3)
     spnkit.validate(built.root)
     net = spnkit.compile(built.root)
-    ll = net.log_likelihood(all_states(8, 2))
-    assert np.exp(ll).sum() == pytest.approx(1.0, rel=1e-6)
+    ll = net.log_likelihood(all_states(8, 2), method="log")  # float64 pass
+    assert np.exp(ll).sum() == pytest.approx(1.0, abs=1e-12)
     assert np.ptp(ll) > 1e-3  # random weights: not a uniform distribution
 
 
