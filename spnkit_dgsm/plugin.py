@@ -10,6 +10,9 @@ Registers, through the same hooks a third party uses:
 - generator ``dgsm_class``: the dense generator with the paper's per-class defaults
   over the views' outputs (4 decompositions, 4 subsets, 5 mixtures, raw inputs,
   1 top sum);
+- generator ``polar``: a polar region graph over grid cells (contiguous ring x angle
+  regions, several decompositions each, leaf patches; see
+  :mod:`spnkit_dgsm.generators.polar`);
 - leaf kind ``polar_cell``: a three-state indicator cell (unknown 0, empty 1,
   occupied 2; a masked cell is missing and marginalised).
 
@@ -32,6 +35,7 @@ from spnkit.plugins import Category
 from spnkit.structure.nodes import Indicator
 
 from . import hookspecs as spnkit_hookspecs
+from .generators.polar import POLAR_OPTIONS, generate_polar
 from .geometry import N_ANGLES, N_RINGS, N_STATES, N_VIEWS
 
 __all__ = ["CLASS_DEFAULTS", "VIEW_DEFAULTS", "dgsm_config_path", "polar_views",
@@ -50,9 +54,15 @@ CLASS_DEFAULTS = {"decompositions": 4, "subsets": 4, "mixtures": 5, "input_dist"
                   "top_sums": 1}
 
 
-def dgsm_config_path() -> Path:
-    """Path of the shipped DGSM structure config (``configs/dgsm.toml``)."""
-    return Path(str(resources.files("spnkit_dgsm") / "configs" / "dgsm.toml"))
+def dgsm_config_path(name: str = "dgsm") -> Path:
+    """Path of a shipped DGSM structure config: ``configs/<name>.toml`` (default ``dgsm``;
+    also ``dgsm_polar``, ``dgsm_polar_grid``)."""
+    path = Path(str(resources.files("spnkit_dgsm") / "configs" / f"{name}.toml"))
+    if not path.is_file():
+        shipped = sorted(p.stem for p in path.parent.glob("*.toml"))
+        raise ValueError(f"dgsm_config_path: no shipped config {name!r}; expected one of "
+                         f"{shipped}")
+    return path
 
 
 def polar_views(n: int, options: dict[str, Any], rng: np.random.Generator) -> list[list[int]]:
@@ -106,6 +116,9 @@ def spnkit_register_generators(register):
              description="dense generator with the DGSM per-view defaults")
     register("dgsm_class", generate_dense, options=_with_defaults(CLASS_DEFAULTS),
              description="dense generator with the DGSM per-class defaults (over views)")
+    register("polar", generate_polar, options=POLAR_OPTIONS,
+             description="polar region graph: ring x angle regions, several decompositions "
+                         "each (cyclic angles), leaf patches")
 
 
 @hookimpl
