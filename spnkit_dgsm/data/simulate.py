@@ -54,10 +54,12 @@ DEFAULT_OPTIONS: dict = {
     "pose_noise_theta": 0.15,  # degrees
     "scan_max_range": 10.0,  # cap of the 360-degree virtual scan per place
     "robot_radius": 0.28,
-    # quarter turns (counterclockwise) of each floor's map frame. None: half of the floors are
-    # turned by 180 degrees (corridors keep the building axis); e.g. [0, 1, 2, 3] makes the
-    # corridors of some floors run north-south, much harder for map-frame models
-    "floor_turns": None,
+    # quarter turns (counterclockwise) of each floor's map frame. "aligned": every floor's map
+    # shares one orientation (as in a real building mapped floor by floor); "turned" (or None,
+    # the old default): half of the floors are turned by 180 degrees (corridors keep the
+    # building axis); a list, e.g. [0, 1, 2, 3], makes the corridors of some floors run
+    # north-south, much harder for map-frame models
+    "floor_turns": "aligned",
 }
 
 _NOVEL_PLAN = ("kitchen", "meeting_room", "large_meeting_room", "elevator", "living_room",
@@ -864,6 +866,24 @@ def _novel_plan(floors: int, novel_rooms) -> list[list[str]]:
     return out
 
 
+def _floor_turns(spec, floors: int, root: np.random.Generator) -> np.ndarray:
+    """Quarter turns of each floor's map frame for the ``floor_turns`` option."""
+    # drawn whatever the option, so the floors' contents do not depend on it
+    turned = np.resize(root.permutation([0, 2, 0, 2]), floors)  # 0 or 180 degrees
+    if isinstance(spec, str) or spec is None:
+        if spec is None or spec == "turned":
+            return turned
+        if spec == "aligned":
+            return np.zeros(floors, dtype=int)
+        raise ValueError(f"floor_turns must be 'aligned', 'turned' or one quarter-turn count "
+                         f"per floor, got {spec!r}")
+    turns = np.asarray(spec, dtype=int)
+    if turns.shape != (floors,):
+        raise ValueError(f"floor_turns must give one quarter-turn count per floor ({floors}), "
+                         f"got {spec!r}")
+    return turns
+
+
 def simulate_building(floors: int = 4, seed: int = 0, progress: bool = False,
                       **options) -> Building:
     """Simulate a building and keep the maps, rooms and trajectories (see :func:`simulate`)."""
@@ -877,13 +897,7 @@ def simulate_building(floors: int = 4, seed: int = 0, progress: bool = False,
     root = np.random.default_rng(np.random.SeedSequence([int(seed), 7031]))
     seeds = root.integers(0, 2**63 - 1, size=floors)
     novel = _novel_plan(floors, opts["novel_rooms"])
-    # each floor's SLAM frame starts where its robot started: 0 or 180 degrees from the building
-    turns = np.resize(root.permutation([0, 2, 0, 2]), floors)
-    if opts["floor_turns"] is not None:
-        turns = np.asarray(opts["floor_turns"], dtype=int)
-        if turns.shape != (floors,):
-            raise ValueError(f"floor_turns must give one quarter-turn count per floor ({floors}), "
-                             f"got {opts['floor_turns']!r}")
+    turns = _floor_turns(opts["floor_turns"], floors, root)
     bar = None
     if progress:
         from tqdm.auto import tqdm

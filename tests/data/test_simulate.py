@@ -142,3 +142,20 @@ def test_quarter_turned_floor_is_consistent_with_its_map(tmp_path, small_options
     assert (back.polar[both] == ds.polar[both]).mean() > 0.97
     # the final map knows more than the map at the time of each place, but mostly agrees
     assert np.median(np.abs(back.scan - ds.scan)) < 0.05
+
+
+def test_floors_are_aligned_by_default_and_turned_on_request(small_options):
+    from spnkit_dgsm.data import simulate_building
+
+    aligned = simulate_building(floors=2, seed=4, **small_options).dataset
+    turned = simulate_building(floors=2, seed=4, floor_turns="turned", **small_options).dataset
+    assert aligned.metadata["parameters"]["floor_turns_deg"] == [0, 0]
+    assert turned.metadata["parameters"]["floor_turns_deg"] == [0, 180]  # seed 4 turns floor 1
+    a, t = (d.polar[d.floor == 0] for d in (aligned, turned))
+    assert np.array_equal(a, t)  # the unturned floor is the aligned floor, bit for bit
+    # floor 1 turned by 180 degrees: its map-frame grids are the aligned ones rolled by half
+    # of the 56 angle bins
+    a, t = (d.polar[d.floor == 1] for d in (aligned, turned))
+    assert (np.roll(a, 28, axis=2) == t).mean() > 0.9 > (a == t).mean()
+    with pytest.raises(ValueError, match="'aligned', 'turned'"):
+        simulate_building(floors=2, seed=4, floor_turns="sideways", **small_options)
