@@ -558,6 +558,53 @@ class CompiledSPN:
                     built[n] = Product(kids, name=name)
         return built[N - 1]
 
+    def to_arrays(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The network as numeric arrays and a JSON-able description (no pickle).
+
+        ``arrays``: ``kind``, ``child_ptr``, ``child_idx``, ``sum_weights``,
+        ``leaf_var``, ``leaf_state``, ``indicator_states`` and per leaf type
+        ``leaf.<kind>.nodes`` and ``leaf.<kind>.<param>``; ``info``: ``num_nodes``,
+        ``num_edges``, ``num_vars``, ``node_names``, ``leaf_types``. The inverse is
+        :meth:`from_arrays` (what :func:`spnkit.save` / :func:`spnkit.load` store).
+        """
+        arrays: dict[str, np.ndarray] = {
+            "kind": self.kind,
+            "child_ptr": self.child_ptr,
+            "child_idx": self.child_idx,
+            "sum_weights": np.asarray(self.weights),
+            "leaf_var": self.leaf_var,
+            "leaf_state": self.leaf_state,
+            "indicator_states": self.layout.indicator_states,
+        }
+        leaf_types = []
+        for tb in self._tables:
+            kind = tb.cls.kind
+            arrays[f"leaf.{kind}.nodes"] = tb.nodes
+            for k, v in tb.params.items():
+                a = np.asarray(v)
+                if a.dtype == object:
+                    raise ValueError(f"leaf type {kind!r}: parameter {k!r} is not a numeric "
+                                     "array")
+                arrays[f"leaf.{kind}.{k}"] = a
+            leaf_types.append({"kind": kind, "params": sorted(tb.params)})
+        info = {"num_nodes": self.num_nodes, "num_edges": self.num_edges,
+                "num_vars": self.num_vars, "node_names": list(self.node_names),
+                "leaf_types": leaf_types}
+        return arrays, info
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], info: dict[str, Any],
+                    leaf_types: dict[str, type] | None = None) -> CompiledSPN:
+        """Rebuild a network from :meth:`to_arrays` output (checked as a model file)."""
+        from .io import from_arrays
+
+        return from_arrays(arrays, info, leaf_types)
+
+    @classmethod
+    def from_order(cls, order: list[Node], report: ValidityReport | None = None) -> CompiledSPN:
+        """Compile nodes already in topological order (children first, root last)."""
+        return cls._from_order(order, report)
+
     def index_of(self, name: str) -> int:
         """Compiled index of the node named ``name``."""
         try:
@@ -1089,6 +1136,27 @@ class CompiledSPN:
         Xf = self.check_data(X)
         _, _, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True, method)
         return counts, float(val.sum())
+
+    def hard_em_statistics(self, X: Any, upward: str = "sum", weighted: bool = True,
+                           leaves: bool = False):
+        """One hard E step: ``(counts, log_values, leaf_reached)`` from one MPE pass.
+
+        ``counts`` and ``log_values`` (per row) are those of :meth:`mpe_counts`
+        (same kernel, same tie-breaks); ``leaf_reached`` (``leaves=True``, else
+        None) is (n, layout.num_generic) with 1 where the row's selected tree
+        reaches that leaf column.
+        """
+        if upward not in ("max", "sum"):
+            raise ValueError(f"upward: expected 'max' or 'sum', got {upward!r}")
+        Xf = self.check_data(X)
+        _, leaf_of, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True,
+                                                 "scaled")
+        resp = None
+        if leaves:
+            resp = np.zeros((Xf.shape[0], max(self._num_generic, 1)))
+            r, v = np.nonzero(leaf_of[:, : self.num_vars] >= 0)
+            resp[r, leaf_of[r, v]] = 1.0
+        return counts, val, resp
 
     def leaf_stats(self, X: Any, soft: bool = True, upward: str = "sum",
                    weighted: bool = True) -> tuple[dict[str, dict[str, np.ndarray]], float]:

@@ -94,34 +94,12 @@ def save(net: Any, path: str | os.PathLike, metadata: dict[str, Any] | None = No
         meta_json = json.loads(json.dumps(meta))
     except (TypeError, ValueError) as exc:
         raise ValueError(f"metadata: expected JSON-serialisable values ({exc})") from None
-    arrays: dict[str, np.ndarray] = {
-        "kind": net.kind,
-        "child_ptr": net.child_ptr,
-        "child_idx": net.child_idx,
-        "sum_weights": np.asarray(net.weights),
-        "leaf_var": net.leaf_var,
-        "leaf_state": net.leaf_state,
-        "indicator_states": net._ind_states,
-    }
-    leaf_types = []
-    for tb in net._tables:
-        kind = tb.cls.kind
-        arrays[f"leaf.{kind}.nodes"] = tb.nodes
-        for k, v in tb.params.items():
-            a = np.asarray(v)
-            if a.dtype == object:
-                raise ValueError(f"leaf type {kind!r}: parameter {k!r} is not a numeric array")
-            arrays[f"leaf.{kind}.{k}"] = a
-        leaf_types.append({"kind": kind, "params": sorted(tb.params)})
+    arrays, info = net.to_arrays()
     doc = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "spnkit_version": __version__,
-        "num_nodes": net.num_nodes,
-        "num_edges": net.num_edges,
-        "num_vars": net.num_vars,
-        "node_names": list(net.node_names),
-        "leaf_types": leaf_types,
+        **info,
         "metadata": meta_json,
     }
     npz = _io.BytesIO()
@@ -210,6 +188,21 @@ def load(path: str | os.PathLike, leaf_types: dict[str, type] | None = None) -> 
 
     path = Path(path)
     doc, arrays = _read(path)
+    return from_arrays(arrays, doc, leaf_types, source=path)
+
+
+def from_arrays(arrays: dict[str, np.ndarray], doc: dict[str, Any],
+                leaf_types: dict[str, type] | None = None, source: Any = "arrays") -> Any:
+    """A ``CompiledSPN`` from the output of ``CompiledSPN.to_arrays`` (checked).
+
+    ``doc`` holds at least ``node_names`` and ``leaf_types`` (and ``metadata``);
+    inconsistent input raises :class:`~spnkit.errors.ModelFileError` naming
+    ``source``.
+    """
+    from .compiled import CompiledSPN
+    from .structure.validity import validate
+
+    path = source
     try:
         kind = _need(arrays, "kind", path).astype(np.int64)
         ptr = _need(arrays, "child_ptr", path).astype(np.int64)
@@ -294,6 +287,6 @@ def load(path: str | os.PathLike, leaf_types: dict[str, type] | None = None) -> 
         raise ModelFileError(f"{path}: model file holds an invalid network: {exc}") from None
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise ModelFileError(f"{path}: corrupt model file ({type(exc).__name__}: {exc})") from None
-    net = CompiledSPN._from_order(built, report)
+    net = CompiledSPN.from_order(built, report)
     net.metadata = dict(doc.get("metadata") or {})
     return net

@@ -13,11 +13,9 @@ needed): ``F_root = 1``; a product passes its flow to every child; a sum k passe
 With ``S_c / S_k = (M_c / M_k) exp(SC[g(c)] - SC[g(k)])`` this is again one
 multiply-add per edge and row. Rows of probability zero contribute nothing.
 
-Hard EM (``hard_counts_kernel``): the same upward pass (sums or maxes) records
-each sum's chosen child (largest ``w_c S_c``, or ``S_c`` unweighted; first on
-ties; a branch-free select so it stays vectorised), then one downward walk per row
-counts the chosen edges of the reached sums (each reached node once per row) and
-marks the reached leaves.
+Hard EM uses the network's own MPE kernel (``CompiledSPN.hard_em_statistics``,
+:mod:`spnkit.kernels.downward`), so ``fit`` sees the counts and tie-breaks of
+``net.mpe_counts``.
 """
 
 from __future__ import annotations
@@ -366,59 +364,6 @@ def flow_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp,
                             resp[r0 + b, col] = F[nn, b]
 
 
-@njit_parallel
-def hard_counts_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl, egrp, sedge,
-                       leaf_var, leaf_state, leaf_col, sum_pos, node_grp, gdense, kmax, maxmode,
-                       weighted, want_resp, WS_M, WS_SC, WS_FAC, WS_ARG, WS_STACK, counts, val,
-                       resp):
-    """Hard-EM counts of the chosen sum edges (per thread), root log values, reached leaves."""
-    n = X.shape[0]
-    T = WS_M.shape[0]
-    N = ptr.shape[0] - 1
-    root = N - 1
-    groot = node_grp[root]
-    nchunks = (n + B - 1) // B
-    for t in prange(T):
-        M = WS_M[t]
-        SC = WS_SC[t]
-        FAC = WS_FAC[t]
-        ARG = WS_ARG[t]
-        stack = WS_STACK[t]
-        cnt = counts[t]
-        A = np.empty((kmax, B), dtype=M.dtype)
-        BEST = np.empty((kmax, B), dtype=M.dtype)
-        AM = np.empty((kmax, B), dtype=np.int32)
-        for ci in range(t, nchunks, T):
-            r0 = ci * B
-            nb = min(B, n - r0)
-            _upward(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, leaf_var,
-                    leaf_state, leaf_col, maxmode, True, weighted, sum_pos, gdense, M, SC, FAC,
-                    ARG, A, BEST, AM)
-            for b in range(nb):
-                m = M[root, b]
-                if not (m > 0.0 and SC[groot, b] > -np.inf):
-                    val[r0 + b] = -np.inf
-                    continue
-                val[r0 + b] = math.log(m) + SC[groot, b]
-                stack[0] = root
-                top = 1
-                while top > 0:
-                    top -= 1
-                    nd = stack[top]
-                    k = kind[nd]
-                    if k == 2:
-                        e = ptr[nd] + ARG[sum_pos[nd], b]
-                        cnt[sedge[e]] += 1.0
-                        stack[top] = ch[e]
-                        top += 1
-                    elif k == 3:
-                        for e in range(ptr[nd], ptr[nd + 1]):
-                            stack[top] = ch[e]
-                            top += 1
-                    elif k == 1 and want_resp:
-                        resp[r0 + b, leaf_col[nd]] = 1.0
-
-
 def _layout(net):
     """The kernels' arguments, from the network's public layout and weights."""
     L = net.layout
@@ -466,44 +411,3 @@ def expected_counts(net, Xf: np.ndarray, want_resp: bool = False):
         counts += c2
         ll[bad] = net.log_likelihood(Xf[bad], method="log")
     return counts, ll, (resp if want_resp else None)
-
-
-def hard_counts(net, Xf: np.ndarray, upward: str = "sum", weighted: bool = True,
-                want_resp: bool = False):
-    """(hard counts per sum edge, per-row upward root log value, reached-leaf 0/1 or None)."""
-    (gkind, gstart, gin_ptr, gin, ptr, ch, wl, egrp, sedge, lvar, lstate, lcol, spos,
-     ngrp, dense, kmax) = _layout(net)
-    maxmode = upward == "max"
-    n = Xf.shape[0]
-    E = net.weights.size
-    N = net.num_nodes
-    G = gkind.shape[0]
-    T = max(1, min(num_threads(), (n + CHUNK - 1) // CHUNK))
-    counts = np.zeros((T, max(E, 1)))
-    val = np.empty(n)
-    ng = max(net.layout.num_generic, 1)
-    resp = np.zeros((n, ng)) if want_resp else np.zeros((1, 1))
-    WS_M = np.empty((T, N, CHUNK), dtype=VALUE_DTYPE)
-    WS_SC = np.empty((T, G, CHUNK))
-    WS_FAC = np.empty((T, G, CHUNK), dtype=VALUE_DTYPE)
-    WS_ARG = np.zeros((T, max(net.num_sums, 1), CHUNK), dtype=np.int32)
-    WS_STACK = np.empty((T, N + 1), dtype=np.int64)
-    kind = net.kind
-    for s in range(0, n, _compiled.ROWS_PER_CALL):
-        Xc = np.ascontiguousarray(Xf[s:s + _compiled.ROWS_PER_CALL])
-        LP = np.ascontiguousarray(net.leaf_log_values(Xc, maxmode))
-        r = resp[s:s + _compiled.ROWS_PER_CALL] if want_resp else resp
-        hard_counts_kernel(Xc, LP, CHUNK, gkind, gstart, gin_ptr, gin, ptr, ch, kind, wl, egrp,
-                           sedge, lvar, lstate, lcol, spos, ngrp, dense, kmax, maxmode,
-                           bool(weighted),
-                           want_resp, WS_M, WS_SC, WS_FAC, WS_ARG, WS_STACK, counts,
-                           val[s:s + _compiled.ROWS_PER_CALL], r)
-    counts = counts.sum(axis=0)[:E]
-    bad = np.flatnonzero(~np.isfinite(val))
-    if bad.size and hasattr(net, "mpe_counts"):
-        # float32 underflow or a true zero: redo these rows on the float64 log path
-        c2, _ = net.mpe_counts(Xf[bad], upward=upward, weighted=weighted, method="log")
-        counts += c2
-        fn = net.log_max_product if maxmode else net.log_likelihood
-        val[bad] = fn(Xf[bad], method="log")
-    return counts, val, (resp if want_resp else None)

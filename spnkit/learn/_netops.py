@@ -71,9 +71,10 @@ def soft_counts(net: Any, X: np.ndarray, learn_leaves: bool):
 
 def hard_counts(net: Any, X: np.ndarray, upward: str, weighted: bool, learn_leaves: bool):
     """(hard edge counts, total log-likelihood, leaf stats) of one hard E step."""
-    if _kernels.supported(net):
+    if hasattr(net, "hard_em_statistics"):
+        # the network's own MPE kernel: the same counts and tie-breaks as net.mpe_counts
         want = learn_leaves and _has_leaves(net)
-        counts, val, resp = _kernels.hard_counts(net, X, upward, weighted, want)
+        counts, val, resp = net.hard_em_statistics(X, upward, weighted, want)
         log_sum = float(np.sum(val))
         leaf = _stats_from_resp(net, X, resp) if resp is not None else {}
     else:
