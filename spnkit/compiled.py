@@ -531,7 +531,7 @@ class CompiledSPN:
             if bad.any():
                 r, c = np.argwhere(bad)[0]
                 raise ValueError(
-                    f"{what}: column {cat[c]} (row {r}) holds state {int(C[r, c])}, expected "
+                    f"{what}: column {cat[c]} (row {r}) holds state {C[r, c]:g}, expected "
                     f"a state in [0, {int(K[0, c])}) or -1 for missing"
                 )
         return Xf

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -134,9 +135,16 @@ class Dataset:
                                 **{k: getattr(self, k) for k in _ARRAYS})
         return path
 
+    #: most bytes the arrays of a dataset file may decompress to (raise with max_bytes=)
+    MAX_BYTES = 2 << 30
+
     @classmethod
-    def load(cls, path) -> Dataset:
-        """Read a file written by :meth:`save`; any bad file raises :class:`DatasetError`."""
+    def load(cls, path, max_bytes: int | None = None) -> Dataset:
+        """Read a file written by :meth:`save`; any bad file raises :class:`DatasetError`.
+
+        A file whose arrays would decompress to more than ``max_bytes`` (default
+        :attr:`MAX_BYTES`, 2 GiB) is refused before anything is decompressed.
+        """
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"dataset file not found: {path}")
@@ -147,6 +155,17 @@ class Dataset:
         if head[:2] != b"PK":
             raise DatasetError(f"{path}: not a spnkit_dgsm dataset (expected an .npz archive "
                                f"written by Dataset.save; the file starts with {head!r})")
+        limit = cls.MAX_BYTES if max_bytes is None else int(max_bytes)
+        try:
+            with zipfile.ZipFile(path) as zf:
+                total = sum(i.file_size for i in zf.infolist())
+        except Exception as err:  # noqa: BLE001 - BadZipFile, EOF: a corrupt file
+            raise DatasetError(f"{path}: corrupt or truncated dataset ({type(err).__name__}: "
+                               f"{err})") from None
+        if total > limit:
+            raise DatasetError(f"{path}: the arrays would decompress to {total:,} bytes, over "
+                               f"the limit of {limit:,}; raise it with "
+                               "Dataset.load(..., max_bytes=...)")
         try:
             with np.load(path, allow_pickle=False) as z:
                 missing = [k for k in ("metadata", "polar") if k not in z.files]

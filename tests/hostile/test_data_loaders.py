@@ -122,3 +122,12 @@ def test_truncated_and_foreign_dataset_files(tmp_path):
     path.write_bytes(buf.getvalue())
     with pytest.raises(DatasetError, match=r"d\.npz: not a spnkit_dgsm dataset \(missing "):
         Dataset.load(path)
+
+
+def test_dataset_decompression_bomb_refused(tmp_path):
+    ds = Dataset(np.zeros((3, 21, 56), np.int8))
+    path = ds.save(tmp_path / "d.npz")
+    with pytest.raises(DatasetError, match=r"d\.npz: the arrays would decompress to [\d,]+ "
+                                           r"bytes, over the limit of 1,000; raise it with "):
+        Dataset.load(path, max_bytes=1000)
+    assert len(Dataset.load(path)) == 3
