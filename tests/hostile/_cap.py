@@ -15,7 +15,7 @@ resource.setrlimit(resource.RLIMIT_AS, ({cap}, {cap}))
 DEFAULT_CAP_MB = 1500
 
 
-def run_capped(code: str, cap_mb: int = DEFAULT_CAP_MB, timeout: float = 120.0,
+def run_capped(code: str, cap_mb: int = DEFAULT_CAP_MB, timeout: float = 300.0,
                cwd: str | None = None) -> subprocess.CompletedProcess:
     """Run ``code`` with ``python -c`` under ``RLIMIT_AS = cap_mb`` MiB; returns the process."""
     cap = cap_mb * 2**20

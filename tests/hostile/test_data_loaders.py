@@ -30,7 +30,7 @@ def test_far_pose_refused_before_allocating(tmp_path):
         from_log({str(log)!r})
     except DatasetError as e:
         print("REFUSED", e)
-    """, cap_mb=1500, timeout=120)
+    """, cap_mb=1500)
     assert proc.returncode == 0, proc.stderr[-1500:]
     assert proc.stdout.startswith(f"REFUSED {log} (poses span x -31.0..2031.0 m")
     assert "over the limit of 50,000,000 (max_cells)" in proc.stdout

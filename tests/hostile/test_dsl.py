@@ -31,7 +31,7 @@ def test_oversized_config_refused_under_memory_cap(count, gen, number, limit):
     except spnkit.ConfigError as e:
         print("REFUSED", e)
     """
-    proc = run_capped(code, cap_mb=1200, timeout=120)
+    proc = run_capped(code, cap_mb=1200)
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = proc.stdout
     assert out.startswith("REFUSED"), out

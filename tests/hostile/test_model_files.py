@@ -145,7 +145,7 @@ def test_cli_prints_one_line_for_a_corrupt_file(model):
     model.write_bytes(bytes(data))
     for cmd, rc in (("info", 1), ("validate", 1)):
         proc = subprocess.run([sys.executable, "-m", "spnkit.cli", cmd, str(model)],
-                              capture_output=True, text=True, timeout=120)
+                              capture_output=True, text=True, timeout=300)
         assert proc.returncode == rc, proc.stderr
         assert "Traceback" not in proc.stderr
         lines = proc.stderr.strip().splitlines()

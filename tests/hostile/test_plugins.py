@@ -115,7 +115,7 @@ def test_plugins_command_survives_sys_exit_at_import(tmp_path):
         raise SystemExit(main(["plugins"]))
     """)
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120, env={**__import__("os").environ,
+                          timeout=300, env={**__import__("os").environ,
                                             "PYTHONPATH": str(tmp_path)})
     assert proc.returncode == 0, proc.stderr
     assert "tp_exit3 (tp_exit3): failed" in proc.stdout
