@@ -80,10 +80,12 @@ def test_non_dict_metadata(model, meta):
         spnkit.load(_write(model, doc, arrays))
 
 
-def test_leaf_variable_beyond_declared_count(model):
+@pytest.mark.parametrize("var", [10**8, 2**40])
+def test_leaf_variable_beyond_declared_count(model, var):
     doc, arrays = _parts(model)
-    arrays["leaf_var"] = np.where(arrays["kind"] <= 1, 10**8, arrays["leaf_var"])
-    with pytest.raises(ModelFileError, match=r"variable 100000000; the file declares 2 "
+    arrays["leaf_var"] = np.where(arrays["kind"] <= 1, np.int64(var),
+                                  arrays["leaf_var"].astype(np.int64))
+    with pytest.raises(ModelFileError, match=rf"variable {var}; the file declares 2 "
                                              r"variables, indices 0\.\.1"):
         spnkit.load(_write(model, doc, arrays))
 
