@@ -30,7 +30,7 @@ def test_far_pose_refused_before_allocating(tmp_path):
         from_log({str(log)!r})
     except DatasetError as e:
         print("REFUSED", e)
-    """, cap_mb=1500, timeout=120)
+    """, cap_mb=1500)
     assert proc.returncode == 0, proc.stderr[-1500:]
     assert proc.stdout.startswith(f"REFUSED {log} (poses span x -31.0..2031.0 m")
     assert "over the limit of 50,000,000 (max_cells)" in proc.stdout
@@ -122,3 +122,12 @@ def test_truncated_and_foreign_dataset_files(tmp_path):
     path.write_bytes(buf.getvalue())
     with pytest.raises(DatasetError, match=r"d\.npz: not a spnkit_dgsm dataset \(missing "):
         Dataset.load(path)
+
+
+def test_dataset_decompression_bomb_refused(tmp_path):
+    ds = Dataset(np.zeros((3, 21, 56), np.int8))
+    path = ds.save(tmp_path / "d.npz")
+    with pytest.raises(DatasetError, match=r"d\.npz: the arrays would decompress to [\d,]+ "
+                                           r"bytes, over the limit of 1,000; raise it with "):
+        Dataset.load(path, max_bytes=1000)
+    assert len(Dataset.load(path)) == 3
