@@ -261,7 +261,29 @@ function show(i) {
   info.textContent = 'View ' + view + ' masked (red) and filled by the model (MPE): ' + same + ' of '
     + (w * (D.ring_edges.length - 1)) + ' cells equal the observed grid.';
 }
-svg.addEventListener('click', () => {});
+// zoom with the wheel (around the pointer), pan by dragging, double-click resets
+const home = [u0, -v1, u1 - u0, v1 - v0];
+let vb = home.slice(), drag = null;
+function setView(b) { vb = b; svg.setAttribute('viewBox', b.join(' ')); }
+function toMap(e) {
+  const r = svg.getBoundingClientRect();
+  return [vb[0] + (e.clientX - r.left) / r.width * vb[2], vb[1] + (e.clientY - r.top) / r.height * vb[3]];
+}
+svg.addEventListener('wheel', (e) => {
+  e.preventDefault();
+  const f = Math.exp(0.0015 * e.deltaY), [mx, my] = toMap(e);
+  const w = Math.min(home[2], Math.max(1, vb[2] * f)), h = w * home[3] / home[2];
+  setView([mx - (mx - vb[0]) * w / vb[2], my - (my - vb[1]) * h / vb[3], w, h]);
+}, {passive: false});
+svg.addEventListener('mousedown', (e) => { drag = {x: e.clientX, y: e.clientY, vb: vb.slice()}; });
+window.addEventListener('mouseup', () => { drag = null; });
+svg.addEventListener('mousemove', (e) => {
+  if (!drag || !(e.buttons & 1)) return;
+  const r = svg.getBoundingClientRect();
+  setView([drag.vb[0] - (e.clientX - drag.x) / r.width * drag.vb[2],
+           drag.vb[1] - (e.clientY - drag.y) / r.height * drag.vb[3], drag.vb[2], drag.vb[3]]);
+});
+svg.addEventListener('dblclick', () => setView(home.slice()));
 window.semanticMap = {count: N, show: show, pin: pin};
 })();
 """
@@ -293,7 +315,8 @@ def write_html(smap: SemanticMap, path) -> Path:
 <header><h1>{title}</h1>{_header(smap)}</header>
 <main><div id="mapbox"><svg id="map" xmlns="http://www.w3.org/2000/svg"></svg></div>
 <div id="side"><div id="legend"></div>
-<p id="hint">Hover over a place to inspect it; click to keep it.</p>
+<p id="hint">Hover over a place to inspect it; click to keep it. Wheel: zoom, drag: pan,
+double-click: whole floor.</p>
 <div id="panel" hidden><h2 id="ptitle"></h2><div id="pinfo"></div>
 <div class="row"><div><b>polar grid</b> (north up, 5 m)<canvas id="grid" width="170" height="170"></canvas></div>
 <div><b>completion</b><canvas id="completion" width="170" height="170"></canvas></div></div>

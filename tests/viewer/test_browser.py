@@ -70,6 +70,14 @@ def test_viewer_in_chromium(page, small_map, tmp_path):
     comp = small_map.completion[0, 3]
     same = int(np.sum(comp == small_map.input.polar[0][:, 21:28]))
     assert f": {same} of 147 cells" in info
+    # zoom in with the wheel: the view box shrinks around the pointer
+    before = page.eval("document.getElementById('map').viewBox.baseVal.width")
+    x, y = page.eval("(() => { const m = document.getElementById('map'); m.scrollIntoView();"
+                     "const r = m.getBoundingClientRect(); return [r.x + r.width / 2,"
+                     "r.y + Math.min(r.height, 400) / 2]; })()")
+    page.send("Input.dispatchMouseEvent", type="mouseWheel", x=x, y=y, deltaX=0, deltaY=-400)
+    after = page.eval("document.getElementById('map').viewBox.baseVal.width")
+    assert after < 0.7 * before
     assert page.errors() == []
 
 
