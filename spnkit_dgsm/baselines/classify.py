@@ -43,7 +43,7 @@ from .common import (
     select_classes,
 )
 from .features import feature_names
-from .nb_mixture import fit_selected_mixture
+from .nb_mixture import NB_HOW_CHOSEN, fit_selected_mixture
 from .novelty import (  # noqa: F401  (the old import path of the novelty baselines)
     OCSVM_GAMMA_GRID,
     OCSVM_NU_GRID,
@@ -245,6 +245,7 @@ def run_classification_baselines(
             time.perf_counter() - t0,
             "per class a sum over K products of per-cell categorical sums (a shallow SPN), "
             "soft EM; K chosen on a held-out training floor"))
+        rows[-1]["how_chosen"] = NB_HOW_CHOSEN
     return rows
 
 

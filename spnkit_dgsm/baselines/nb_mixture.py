@@ -30,11 +30,14 @@ from spnkit import Indicator, Product, Sum
 from ..geometry import N_STATES
 from ..metrics import mean_per_class_recall
 
-__all__ = ["NB_COMPONENT_GRID", "NBMixture", "QUICK_NB_COMPONENT_GRID", "select_components"]
+__all__ = ["NB_COMPONENT_GRID", "NB_HOW_CHOSEN", "NBMixture", "QUICK_NB_COMPONENT_GRID",
+           "fit_selected_mixture", "select_components"]
 
 #: K values tried on the training floors (the full run and ``quick=True``)
 NB_COMPONENT_GRID: tuple[int, ...] = (1, 2, 4)
 QUICK_NB_COMPONENT_GRID: tuple[int, ...] = (1, 2)
+#: the report's "how chosen" for the mixture's rows
+NB_HOW_CHOSEN = "K on a held-out training floor"
 
 
 class NBMixture:

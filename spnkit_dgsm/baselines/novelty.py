@@ -19,7 +19,6 @@ from sklearn.svm import OneClassSVM
 
 from ..metrics import auc as _auc
 from ..metrics import roc
-from .nb_mixture import fit_selected_mixture
 from .common import (
     QUICK_GAMMA_GRID,
     check_dataset,
@@ -28,6 +27,7 @@ from .common import (
     select_classes,
     subsample,
 )
+from .nb_mixture import NB_HOW_CHOSEN, fit_selected_mixture
 
 __all__ = ["NOVELTY_METHODS", "OCSVM_GAMMA_GRID", "OCSVM_NU_GRID", "QUICK_NU_GRID",
            "run_novelty_baselines"]
@@ -107,7 +107,7 @@ def _nb_mixture_row(train_ds, test_known_ds, novel_ds, classes, te, seed, quick)
         "method": "mixture of naive Bayes (spnkit, soft EM)", "selection": "cv_train_floors",
         "auc": curve["auc"], "fpr": curve["fpr"], "tpr": curve["tpr"],
         "known_scores": pos.tolist(), "novel_scores": neg.tolist(), "params": info,
-        "seconds": time.perf_counter() - t0,
+        "seconds": time.perf_counter() - t0, "how_chosen": NB_HOW_CHOSEN,
         "note": "log P(x) of the classification baseline's mixture (K chosen for "
                 "classification on a held-out training floor)",
     }
