@@ -134,8 +134,9 @@ def _decompositions(region: PolarRegion, opts: dict[str, Any]
 
 def _is_leaf(region: PolarRegion, opts: dict[str, Any]) -> bool:
     _, h, _, w = region
-    return h <= opts["leaf_rings"] and w <= opts["leaf_angles"] and w < opts["angles"] \
-        or h * w == 1
+    if h * w == 1:
+        return True
+    return h <= opts["leaf_rings"] and w <= opts["leaf_angles"] and w < opts["angles"]
 
 
 def polar_regions(top: PolarRegion, opts: dict[str, Any]
