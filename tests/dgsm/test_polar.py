@@ -91,3 +91,14 @@ def test_polar_rejects_inputs_that_are_not_a_rectangle():
     cfg["blocks"].append({"name": "top", "over": "grid", "generator": {"kind": "dense"}})
     with pytest.raises(spnkit.ConfigError, match=r"blocks\[0\]\.generator: polar: .*contiguous"):
         build(cfg, seed=0)
+
+
+def test_shipped_polar_configs_load_and_unknown_names_are_named():
+    from spnkit.dsl import load_config
+    from spnkit_dgsm.plugin import dgsm_config_path
+
+    kinds = {name: [b.generator.kind for b in load_config(dgsm_config_path(name)).blocks]
+             for name in ("dgsm_polar", "dgsm_polar_grid")}
+    assert kinds == {"dgsm_polar": ["polar", "dense"], "dgsm_polar_grid": ["polar"]}
+    with pytest.raises(ValueError, match="no shipped config 'nope'; expected one of .*dgsm_polar"):
+        dgsm_config_path("nope")
