@@ -66,3 +66,30 @@ def test_untied_training_breaks_the_invariance():
 def test_shifts_must_divide_the_angles():
     with pytest.raises(ValueError, match="shifts: expected a divisor of angles = 4, got 3"):
         shifted_mixture(polar_net(), RINGS, ANGLES, 3)
+
+
+def test_rotation_invariant_dgsm_keeps_the_class_root_and_is_invariant_per_class():
+    from spnkit_dgsm.rotation import rotation_invariant_dgsm
+    from spnkit_dgsm.structure import build_dgsm_network
+
+    cfg = {"variables": {"cells": {"count": RINGS * ANGLES, "states": 2}},
+           "blocks": [{"name": "views", "over": "cells", "per_class": True,
+                       "generator": {"kind": "polar", "rings": RINGS, "angles": ANGLES,
+                                     "sums": 2, "leaf_angles": 1}}],
+           "root": {"kind": "class_sum", "over": "views", "var": "y", "classes": 2}}
+    dn = build_dgsm_network(2, ("a", "b"), config=cfg, seed=0)
+    rot, ties = rotation_invariant_dgsm(dn, shifts=2, rings=RINGS, angles=ANGLES)
+    net = rot.network
+    rng = np.random.default_rng(1)
+    X = np.zeros((120, RINGS * ANGLES + 1))
+    X[:, -1] = rng.integers(0, 2, 120)
+    X[:, :-1] = rng.random((120, RINGS * ANGLES)) < np.where(X[:, -1:] == 1, 0.8, 0.2)
+    fit_tied(net, X, ties, "hard_em", max_iter=4, smoothing=0.5, init="random", seed=0)
+    rot.set_class_prior(net, np.array([0.3, 0.7]))
+    for c in (0, 1):
+        rows = np.column_stack([ALL, np.full(len(ALL), c)])
+        turned = np.column_stack([turn(ALL, ANGLES // 2), np.full(len(ALL), c)])
+        ll = net.log_likelihood(rows, method="log")
+        np.testing.assert_allclose(net.log_likelihood(turned, method="log"), ll, atol=1e-12,
+                                   rtol=0)
+        assert np.exp(ll).sum() == pytest.approx([0.3, 0.7][c], abs=1e-12)
