@@ -2,7 +2,8 @@
 
 ``DGSM`` follows scikit-learn conventions (``fit``, ``predict``, ``predict_proba``,
 ``score_samples``, ``get_params``/``set_params``) and adds the generative queries of
-the paper: ``complete`` (MPE of missing cells) and ``generate`` (MPE grid of a
+the paper: ``complete`` (missing cells by per-cell max-marginals, MPE or approximate
+marginal MAP) and ``generate`` (MPE grid of a
 class). The network is built from the DSL config shipped in
 ``spnkit_dgsm/configs/dgsm.toml`` (or any config a user passes) and trained with hard
 EM exactly once; every query reuses that one model.
@@ -15,11 +16,13 @@ Grids are (N, 21, 56) integer arrays, rings first, as produced by
 from __future__ import annotations
 
 import inspect
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
 
 from .structure import build_dgsm_network
 
@@ -29,6 +32,9 @@ N_CELLS = N_RINGS * N_ANGLES
 N_STATES = 3
 
 __all__ = ["DGSM", "check_polar"]
+
+#: completion method -> upward pass of the MPE query
+COMPLETION_UPWARD = {"max": "max", "mpe": "max", "sum": "sum", "marginal_map": "sum"}
 
 
 def check_polar(polar: Any, *, allow_missing: bool, name: str = "polar") -> np.ndarray:
@@ -67,8 +73,8 @@ def check_polar(polar: Any, *, allow_missing: bool, name: str = "polar") -> np.n
     return arr.astype(np.int64, copy=False)
 
 
-class DGSM:
-    """Deep Generative Spatial Model (Pronobis & Rao), scikit-learn style.
+class DGSM(ClassifierMixin, BaseEstimator):
+    """Deep Generative Spatial Model (Pronobis & Rao), a scikit-learn estimator.
 
     Parameters
     ----------
@@ -103,9 +109,40 @@ class DGSM:
     class_prior:
         ``"train"``: the root weights are the class shares of the training set;
         ``"uniform"``: equal priors.
+    objective:
+        ``"generative"``: EM only (hard EM, then soft-EM refinement; the behaviour
+        before hybrid training existed); ``"hybrid"``: after EM, Adam on the weights'
+        log-space softmax parameters ascends the class-balanced mean of
+        ``log P(x, y) + discriminative_weight * log P(y | x)``, stopped early on
+        held-out training places (see ``validation_fraction``).
+    discriminative_weight:
+        ``lambda`` of the hybrid objective (0: generative gradient on log P(x, y)).
+    hybrid_epochs, learning_rate, batch_size, patience:
+        Adam settings of the hybrid stage: at most ``hybrid_epochs`` passes over the
+        training rows, stop after ``patience`` epochs without a better validation
+        objective and keep the best weights.
+    validation_fraction:
+        Share of the training places held out for early stopping: whole groups when
+        ``fit(..., groups=floors)`` is given (at least one group), else contiguous runs
+        of consecutive places (neighbouring places are nearly identical, so a random
+        split would not measure generalisation).
+    early_stopping:
+        Validation score of the hybrid stage: ``"conditional"``, the class-balanced mean
+        log P(y | x) of the held-out places; ``"objective"``, the hybrid objective.
+    augment_shifts:
+        Cyclic shifts (in angle bins) of every training grid added to the training set,
+        e.g. ``(28,)`` for 180-degree copies; ``()`` (no augmentation) is the old
+        behaviour.
     completion:
-        ``"max"``: max-product MPE over missing cells and the class jointly;
-        ``"sum"``: sum upward, max downward (approximates summing out the class).
+        Default of :meth:`complete`: ``"max"`` (or ``"mpe"``): max-product MPE over the
+        missing cells and the class jointly, as in the paper; ``"sum"`` (or
+        ``"marginal_map"``): sums upward, max downward, an approximation of the
+        marginal MAP of the missing cells (class and latent sums summed out);
+        ``"marginals"`` (default, chosen on the development building: 80.6 / 78.1 % of
+        masked cells right on two dev folds vs 79.0 / 76.9 % for MPE and 78.6 / 75.1 %
+        for the marginal-MAP approximation): each missing cell set to the argmax of its
+        own posterior (per-cell max-marginals; maximises the expected number of correct
+        cells). ``"max"`` is the behaviour before this option.
     verbose:
         Progress bar and per-iteration log during training.
     """
@@ -133,7 +170,16 @@ class DGSM:
         init: str = "random",
         refine_iter: int = 5,
         class_prior: str = "train",
-        completion: str = "max",
+        completion: str = "marginals",
+        objective: str = "generative",
+        discriminative_weight: float = 1.0,
+        hybrid_epochs: int = 30,
+        learning_rate: float = 0.05,
+        batch_size: int = 128,
+        patience: int = 3,
+        validation_fraction: float = 0.25,
+        early_stopping: str = "conditional",
+        augment_shifts: Sequence[int] = (),
         verbose: bool = False,
     ) -> None:
         self.config = config
@@ -157,6 +203,15 @@ class DGSM:
         self.refine_iter = refine_iter
         self.class_prior = class_prior
         self.completion = completion
+        self.objective = objective
+        self.discriminative_weight = discriminative_weight
+        self.hybrid_epochs = hybrid_epochs
+        self.learning_rate = learning_rate
+        self.batch_size = batch_size
+        self.patience = patience
+        self.validation_fraction = validation_fraction
+        self.early_stopping = early_stopping
+        self.augment_shifts = augment_shifts
         self.verbose = verbose
 
     # ------------------------------------------------------------------ params
@@ -178,7 +233,7 @@ class DGSM:
             setattr(self, k, v)
         return self
 
-    def __repr__(self) -> str:
+    def __repr__(self, N_CHAR_MAX: int = 700) -> str:
         defaults = {
             k: p.default for k, p in inspect.signature(type(self).__init__).parameters.items()
         }
@@ -221,13 +276,22 @@ class DGSM:
             ) from None
 
     # --------------------------------------------------------------- training
-    def fit(self, polar: Any, labels: Sequence[str]) -> DGSM:
-        """Build the network and train it once with hard EM on labelled grids."""
+    def fit(self, polar: Any, labels: Sequence[str], groups: Any = None) -> DGSM:
+        """Build the network and train it once on labelled grids.
+
+        EM (hard, then soft refinement); with ``objective="hybrid"`` then the hybrid
+        gradient stage, early-stopped on held-out places (``groups``, e.g. the floor
+        of every place, makes the held-out part whole groups).
+        """
         from .data import KNOWN_CLASSES
 
         if self.class_prior not in ("train", "uniform"):
             raise ValueError(
                 f"class_prior: expected 'train' or 'uniform', got {self.class_prior!r}"
+            )
+        if self.objective not in ("generative", "hybrid"):
+            raise ValueError(
+                f"objective: expected 'generative' or 'hybrid', got {self.objective!r}"
             )
         grids = check_polar(polar, allow_missing=True)
         labels = np.asarray(labels).astype(str)
@@ -235,6 +299,11 @@ class DGSM:
             raise ValueError(
                 f"labels: expected {grids.shape[0]} labels (one per grid), got shape {labels.shape}"
             )
+        if groups is not None:
+            groups = np.asarray(groups)
+            if groups.shape != (grids.shape[0],):
+                raise ValueError(f"groups: expected {grids.shape[0]} values (one per grid), "
+                                 f"got shape {groups.shape}")
         present = set(labels.tolist())
         if len(present) < 2:
             raise ValueError(f"labels: expected at least 2 classes, got {sorted(present)}")
@@ -254,7 +323,13 @@ class DGSM:
         )
         self.class_var_ = built.class_var
         net = built.network
+        val = _validation_rows(len(y), self.validation_fraction, groups, self.seed)
+        if self.objective == "generative":
+            val = np.zeros(len(y), dtype=bool)
+        grids_all, y_all = grids, y
+        grids, y = _augment(grids, y, self.augment_shifts)
         X = self._rows(grids, y)
+        t0 = time.perf_counter()
         self.history_ = net.fit(
             X,
             method="hard_em",
@@ -277,6 +352,14 @@ class DGSM:
             refined = net.fit(X, method="soft_em", max_iter=self.refine_iter, tol=1e-6,
                               smoothing=min(self.smoothing, 0.01), verbose=self.verbose)
             self.history_ = list(self.history_) + list(refined)[1:]
+        self.hybrid_history_ = []
+        t1 = time.perf_counter()
+        if self.objective == "hybrid":
+            self.hybrid_history_ = self._fit_hybrid(net, grids_all, y_all, val)
+        self.train_info_ = {"n_hard_iter": self.n_hard_iter_,
+                            "n_em_iter": len(self.history_) - 1,
+                            "em_seconds": t1 - t0, "hybrid_seconds": time.perf_counter() - t1,
+                            "n_epochs": max(len(self.hybrid_history_) - 1, 0)}
         counts = np.bincount(y.astype(np.int64), minlength=len(classes)).astype(np.float64)
         if self.class_prior == "train":
             prior = counts / counts.sum()
@@ -286,9 +369,27 @@ class DGSM:
         built.set_class_prior(net, prior)
         self.network_ = net
         self.n_train_ = int(grids.shape[0])
-        train_ll = self.score_samples(grids)
+        train_ll = self.score_samples(grids_all)
         self.train_log_likelihood_ = train_ll
         return self
+
+    def _fit_hybrid(self, net: Any, grids: np.ndarray, y: np.ndarray,
+                    val: np.ndarray) -> list[float]:
+        from spnkit.learn.gradient import fit_hybrid, hybrid_objective
+
+        tr_grids, tr_y = _augment(grids[~val], y[~val], self.augment_shifts)
+        X_val = self._rows(grids[val], y[val]) if val.any() else None
+
+        def val_score(n: Any) -> float:  # class-balanced held-out mean log P(y | x)
+            return hybrid_objective(n, X_val, self.class_var_, 1.0, generative=False)
+
+        return fit_hybrid(
+            net, self._rows(tr_grids, tr_y), self.class_var_, lam=float(self.discriminative_weight),
+            X_val=X_val, max_epochs=int(self.hybrid_epochs), patience=int(self.patience),
+            learning_rate=float(self.learning_rate), batch_size=int(self.batch_size),
+            seed=int(self.seed), val_score=val_score if self.early_stopping == "conditional"
+            else None,
+        )
 
     # ---------------------------------------------------------------- queries
     def class_log_likelihood(self, polar: Any) -> np.ndarray:
@@ -339,19 +440,27 @@ class DGSM:
             return float(np.mean(self.score_samples(polar)))
         return float(np.mean(self.predict(polar) == np.asarray(labels).astype(str)))
 
-    def complete(self, polar: Any, label: str | None = None) -> np.ndarray:
-        """Fill cells given as -1 with their MPE state; observed cells are unchanged.
+    def complete(self, polar: Any, label: str | None = None,
+                 method: str | None = None) -> np.ndarray:
+        """Fill cells given as -1; observed cells are unchanged.
 
-        Without ``label`` the class is unknown too (max over classes or, with
-        ``completion="sum"``, summed upward); with ``label`` the grid is completed
-        conditioned on that class.
+        ``method`` (default: the ``completion`` parameter): ``"max"``/``"mpe"``
+        (max-product MPE), ``"sum"``/``"marginal_map"`` (sums upward, max downward:
+        approximate marginal MAP of the missing cells) or ``"marginals"`` (per-cell
+        argmax of the posterior). Without ``label`` the class is unknown too; with
+        ``label`` the grid is completed conditioned on that class.
         """
         self._check_fitted()
         grids = check_polar(polar, allow_missing=True)
         y = None if label is None else np.float64(self._class_index(label))
-        upward = {"max": "max", "sum": "sum"}.get(self.completion)
+        method = self.completion if method is None else method
+        if method == "marginals":
+            marg = self.cell_marginals(grids, label=label)
+            return np.where(grids >= 0, grids, marg.argmax(axis=-1)).astype(np.int8)
+        upward = COMPLETION_UPWARD.get(method)
         if upward is None:
-            raise ValueError(f"completion: expected 'max' or 'sum', got {self.completion!r}")
+            raise ValueError(f"completion: expected one of {sorted(COMPLETION_UPWARD)} or "
+                             f"'marginals', got {method!r}")
         filled, _ = self.network_.mpe(self._rows(grids, y), upward=upward)
         out = filled[:, :N_CELLS].reshape(grids.shape).astype(np.int8)
         return out
@@ -360,7 +469,7 @@ class DGSM:
         """The MPE grid (21, 56) of a class: argmax_x P(x | y=label)."""
         self._check_fitted()
         empty = np.full((1, N_RINGS, N_ANGLES), -1, dtype=np.int64)
-        return self.complete(empty, label=label)[0]
+        return self.complete(empty, label=label, method="max")[0]
 
     def sample(self, label: str | None = None, n: int = 1, seed: int | None = None) -> np.ndarray:
         """Draw grids from P(x | y=label) (or P(x)): (n, 21, 56) int8."""
@@ -371,7 +480,8 @@ class DGSM:
         X = self.network_.sample(n, evidence=evidence, seed=seed)
         return X[:, :N_CELLS].reshape(n, N_RINGS, N_ANGLES).astype(np.int8)
 
-    def cell_marginals(self, polar: Any, chunk: int = 64) -> np.ndarray:
+    def cell_marginals(self, polar: Any, chunk: int = 64,
+                       label: str | None = None) -> np.ndarray:
         """P(x_cell = s | observed cells) for every cell: (N, 21, 56, 3).
 
         Observed cells get a one-hot row. One upward and one backward (derivative) pass
@@ -384,9 +494,10 @@ class DGSM:
         ind = np.flatnonzero((net.leaf_state >= 0) & (net.leaf_var < N_CELLS))
         var, state = net.leaf_var[ind], net.leaf_state[ind]
         n = grids.shape[0]
+        y = None if label is None else np.float64(self._class_index(label))
         post = np.zeros((n, N_CELLS, N_STATES))
         for lo in range(0, n, chunk):
-            rows = self._rows(grids[lo : lo + chunk])
+            rows = self._rows(grids[lo : lo + chunk], y)
             with np.errstate(over="ignore", invalid="ignore"):
                 d = np.exp(net.log_derivatives(rows)[:, ind])
             post[lo : lo + chunk, var, state] = np.nan_to_num(d)
@@ -441,6 +552,34 @@ class DGSM:
         model.n_train_ = int(meta.get("n_train", 0))
         model.train_log_likelihood_ = np.asarray(meta.get("train_log_likelihood", []))
         return model
+
+
+def _augment(grids: np.ndarray, y: np.ndarray, shifts: Sequence[int]):
+    """The grids plus their cyclic shifts along the angle axis (rotations)."""
+    shifts = [int(k) % N_ANGLES for k in shifts]
+    if not shifts:
+        return grids, y
+    return (np.concatenate([grids] + [np.roll(grids, k, axis=2) for k in shifts]),
+            np.concatenate([y] * (len(shifts) + 1)))
+
+
+def _validation_rows(n: int, fraction: float, groups: Any, seed: int,
+                     run: int = 40) -> np.ndarray:
+    """Boolean mask of held-out rows: whole groups, or every k-th run of consecutive rows."""
+    if not 0 < fraction < 1:
+        raise ValueError(f"validation_fraction: expected a share in (0, 1), got {fraction!r}")
+    if groups is not None:
+        uniq = np.unique(groups)
+        if len(uniq) < 2:
+            raise ValueError(f"groups: expected at least 2 groups to hold one out, got {uniq}")
+        k = max(1, int(round(fraction * len(uniq))))
+        held = np.random.default_rng(seed).choice(uniq, size=k, replace=False)
+        return np.isin(groups, held)
+    blocks = np.arange(n) // run
+    n_blocks = int(blocks.max()) + 1
+    step = max(2, int(round(1 / fraction)))
+    offset = int(np.random.default_rng(seed).integers(step))
+    return (blocks % step) == (offset % step) if n_blocks > 1 else np.arange(n) % step == 0
 
 
 def entropy(proba: np.ndarray) -> np.ndarray:

@@ -124,13 +124,15 @@ def hybrid_gradient(
 
 
 def hybrid_objective(net: Any, X: np.ndarray, class_var: int, lam: float = 1.0,
-                     class_balanced: bool = True) -> float:
-    """The mean objective of :func:`hybrid_gradient` (one upward pass per term)."""
+                     class_balanced: bool = True, generative: bool = True) -> float:
+    """The mean objective of :func:`hybrid_gradient` (one upward pass per term);
+    ``generative=False`` drops the ``log P(x, y)`` term: the (class-balanced) mean
+    ``lam * log P(y | x)``."""
     X = np.asarray(X, dtype=np.float64)
     a = class_balanced_weights(X[:, class_var]) if class_balanced else np.ones(len(X))
     ll_xy = net.log_likelihood(X)
     ll_x = net.log_likelihood(_masked_class(X, class_var))
-    return float(np.mean(a * ((1.0 + lam) * ll_xy - lam * ll_x)))
+    return float(np.mean(a * (float(generative) * ll_xy + lam * (ll_xy - ll_x))))
 
 
 def log_weight_gradient(

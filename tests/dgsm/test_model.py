@@ -73,7 +73,7 @@ def test_completion_matches_brute_force_max_product(small_model, toy_data):
     cells = [(2, 5), (17, 50)]
     for r, a in cells:
         grid[r, a] = -1
-    filled = small_model.complete(grid[None])[0]
+    filled = small_model.complete(grid[None], method="max")[0]
     root = small_model.network_.to_ir()
     base = np.r_[grid.reshape(-1), -1].astype(float)  # class missing: the root maxes over it
     candidates = []
