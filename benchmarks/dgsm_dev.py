@@ -68,6 +68,7 @@ def fit_cached(train, params, seed, f):
     from spnkit_dgsm.model import _validation_rows
     from spnkit_dgsm.structure import DGSMNetwork
 
+    extra_soft = int(params.pop("extra_soft_iter", 0))
     base = {k: v for k, v in params.items() if k not in HYBRID_KEYS}
     key = hashlib.sha1(json.dumps([base, seed, f], sort_keys=True).encode()).hexdigest()[:12]
     path = f"{CACHE}/{key}.spn"
@@ -82,6 +83,15 @@ def fit_cached(train, params, seed, f):
         model.save(path)
         json.dump({"em_s": em_s, "info": model.train_info_}, open(path + ".json", "w"))
     model.set_params(**params)
+    if extra_soft:  # soft EM run on from the (hard + short soft) EM solution
+        t1 = time.perf_counter()
+        y = np.array([model.classes_.index(c) for c in train.label], dtype=np.float64)
+        h = model.network_.fit(model._rows(train.polar.astype(np.int64), y), method="soft_em",
+                               max_iter=extra_soft, tol=1e-6, smoothing=0.01)
+        DGSMNetwork.set_class_prior(None, model.network_, model.class_prior_)
+        em_s += time.perf_counter() - t1
+        model.extra_soft_ = [round(float(v), 3) for v in h]
+        model.train_log_likelihood_ = model.score_samples(train.polar)
     model.em_seconds_ = em_s
     if params.get("objective") == "hybrid":
         t1 = time.perf_counter()
@@ -95,7 +105,7 @@ def fit_cached(train, params, seed, f):
                              "hist": [round(h, 3) for h in model.hybrid_history_]}
         model.train_log_likelihood_ = model.score_samples(train.polar)
     else:
-        model.train_info_ = {"em_s": em_s}
+        model.train_info_ = {"em_s": em_s, "soft": getattr(model, "extra_soft_", None)}
     return model
 
 

@@ -32,6 +32,8 @@ LOG_WEIGHT_RANGE = 30.0
 
 
 def _segment_sums(v: np.ndarray, ptr: np.ndarray) -> np.ndarray:
+    if v.size and np.all(np.diff(ptr) > 0):  # per segment, no cancellation across segments
+        return np.add.reduceat(v, ptr[:-1])
     cs = np.concatenate([[0.0], np.cumsum(v)])
     return cs[ptr[1:]] - cs[ptr[:-1]]
 

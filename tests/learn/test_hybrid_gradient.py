@@ -64,8 +64,7 @@ def test_weights_stay_finite_with_near_zero_weights_and_extreme_data(rng):
     # near-zero weights, a class value the network gives (almost) probability 0, and
     # huge steps: the issue-12 failure was a NaN weight after discriminative gradient
     root = _class_net(rng)
-    root.weights = np.array([1.0, 1e-300, 0.0, 1e-200])
-    net = compile_net(root)
+    net = compile_net(Sum(list(root.children), np.array([1.0, 1e-300, 0.0, 1e-200])))
     X = np.array([[0, 2, 2], [1, 0, 0], [1, 2, 1], [0, 0, 2]], dtype=float)
     ptr = np.asarray(net.sum_edge_ptr)
     opt = Adam.for_net(net, lr=50.0)
@@ -102,4 +101,5 @@ def test_hybrid_training_improves_the_conditional_likelihood_on_held_out_rows():
                       batch_size=100, seed=0)
     assert max(hist) == pytest.approx(hybrid_objective(net, Xv, 0, 5.0), rel=1e-9)  # best kept
     assert cond(net) > before + 0.05
-    assert cond(net) > np.log(0.7)  # the Bayes rate is 0.8: log 0.8 = -0.22 at best
+    # at best the Bayes conditional 0.8 log 0.8 + 0.2 log 0.2 = -0.500; chance is -0.693
+    assert cond(net) > -0.6
