@@ -130,9 +130,10 @@ class DGSM(ClassifierMixin, BaseEstimator):
         Validation score of the hybrid stage: ``"conditional"``, the class-balanced mean
         log P(y | x) of the held-out places; ``"objective"``, the hybrid objective.
     augment_shifts:
-        Cyclic shifts (in angle bins) of every training grid added to the training set,
-        e.g. ``(28,)`` for 180-degree copies; ``()`` (no augmentation) is the old
-        behaviour.
+        Cyclic shifts (in angle bins) of every training grid added to the training set
+        (rotation augmentation). Default ``(28,)``: a 180-degree copy of every grid,
+        chosen on the development building (classification +3.5 / +2.1 points on two
+        dev folds, see the report); ``()`` (no augmentation) is the old behaviour.
     completion:
         Default of :meth:`complete`: ``"max"`` (or ``"mpe"``): max-product MPE over the
         missing cells and the class jointly, as in the paper; ``"sum"`` (or
@@ -179,7 +180,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         patience: int = 3,
         validation_fraction: float = 0.25,
         early_stopping: str = "conditional",
-        augment_shifts: Sequence[int] = (),
+        augment_shifts: Sequence[int] = (28,),
         verbose: bool = False,
     ) -> None:
         self.config = config
@@ -347,8 +348,9 @@ class DGSM(ClassifierMixin, BaseEstimator):
         )
         self.n_hard_iter_ = len(self.history_) - 1
         if self.refine_iter > 0:
-            # stops early once the likelihood stops moving: on 1176-cell grids the
-            # posteriors are nearly one-hot, so soft EM settles after one or two steps
+            # stops early once the likelihood stops moving (on the dev building it still
+            # climbs ~1 nat per grid per pass after 25 passes: more passes give a better
+            # density and completion but not a better classifier, see the report)
             refined = net.fit(X, method="soft_em", max_iter=self.refine_iter, tol=1e-6,
                               smoothing=min(self.smoothing, 0.01), verbose=self.verbose)
             self.history_ = list(self.history_) + list(refined)[1:]
@@ -368,7 +370,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         self.class_prior_ = prior
         built.set_class_prior(net, prior)
         self.network_ = net
-        self.n_train_ = int(grids.shape[0])
+        self.n_train_ = int(grids_all.shape[0])
         train_ll = self.score_samples(grids_all)
         self.train_log_likelihood_ = train_ll
         return self
