@@ -58,6 +58,7 @@ def nb_mixture(train_x, train_y, classes, k, iters=60, seed=0, alpha=0.5):
 HYBRID_KEYS = ("objective", "discriminative_weight", "hybrid_epochs", "learning_rate",
                "batch_size", "patience", "validation_fraction", "early_stopping", "completion")
 CACHE = "/tmp/w11/em_cache"
+DATA_OPTIONS: dict = {}  # simulator options of the dev building (e.g. turned frames)
 
 
 def fit_cached(train, params, seed, f):
@@ -70,7 +71,8 @@ def fit_cached(train, params, seed, f):
 
     extra_soft = int(params.pop("extra_soft_iter", 0))
     base = {k: v for k, v in params.items() if k not in HYBRID_KEYS}
-    key = hashlib.sha1(json.dumps([base, seed, f], sort_keys=True).encode()).hexdigest()[:12]
+    parts = [base, seed, f] + ([DATA_OPTIONS] if DATA_OPTIONS else [])
+    key = hashlib.sha1(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:12]
     path = f"{CACHE}/{key}.spn"
     os.makedirs(CACHE, exist_ok=True)
     t0 = time.perf_counter()
@@ -164,8 +166,11 @@ def main():
     ap.add_argument("--nb", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tag", default="")
+    ap.add_argument("--turned", action="store_true", help="dev building with turned frames")
     args = ap.parse_args()
-    ds = default_dataset(seed=1)
+    if args.turned:
+        DATA_OPTIONS["floor_turns"] = "turned"
+    ds = default_dataset(seed=1, **DATA_OPTIONS)
     params = json.loads(args.params)
     rows = []
     for f in args.folds:
