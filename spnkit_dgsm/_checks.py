@@ -9,8 +9,9 @@ from spnkit.errors import ModelFileError
 
 __all__ = ["COMPLETION_MODES", "check_completion", "check_loaded"]
 
-#: how ``complete`` combines the network upward: max-product (MPE) or sum-product
-COMPLETION_MODES = ("max", "sum")
+#: how ``complete`` fills missing cells: max-product MPE ("max"/"mpe"), sums upward and max
+#: downward ("sum"/"marginal_map"), or the per-cell argmax of the posterior ("marginals")
+COMPLETION_MODES = ("max", "mpe", "sum", "marginal_map", "marginals")
 
 
 def check_completion(value: Any) -> str:

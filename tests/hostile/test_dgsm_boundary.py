@@ -51,5 +51,5 @@ def test_consistent_metadata_loads(tmp_path):
 
 
 def test_completion_mode_rejected_at_construction():
-    with pytest.raises(ValueError, match=r"completion: expected one of 'max', 'sum', got 'avg'"):
+    with pytest.raises(ValueError, match=r"completion: expected one of 'max', 'mpe', 'sum', 'marginal_map', 'marginals', got 'avg'"):
         DGSM(completion="avg")
