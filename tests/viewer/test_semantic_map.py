@@ -245,7 +245,7 @@ def test_map_command_checks_out_and_model_first(model_file, tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert main(["map", "--model", str(model_file), "--simulate", "--out", str(blocker)]) == 2
-    assert "expected a directory" in capsys.readouterr().err
+    assert "not a directory" in capsys.readouterr().err
     assert main(["map", "--model", str(tmp_path / "none.spn"), "--simulate",
                  "--out", str(tmp_path / "o")]) == 2
     assert "model file not found" in capsys.readouterr().err
