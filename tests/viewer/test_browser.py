@@ -81,6 +81,7 @@ def test_viewer_in_chromium(page, small_map, tmp_path):
     assert page.errors() == []
 
 
+@pytest.mark.slow  # a tiny 2-fold reproduce run (about 40 s on a quiet machine)
 def test_report_links_the_floor_maps(page, floor_input, tmp_path):
     from spnkit_dgsm.data import write_ros_map
     from spnkit_dgsm.reproduce import reproduce
