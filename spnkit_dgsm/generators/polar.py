@@ -182,6 +182,8 @@ def generate_polar(inputs: Sequence[InputGroup], options: dict[str, Any],
         if not 0 <= c < rings * angles:
             raise ValueError(f"polar: variable {g.var} is not a cell of the {rings} x {angles} "
                              f"grid starting at variable {origin}")
+        if (c // angles, c % angles) in pos:
+            raise ValueError(f"polar: variable {g.var} is given twice")
         pos[(c // angles, c % angles)] = g
     top = _normal(_block_rectangle(list(pos), angles), angles)
     order, decomps = polar_regions(top, opts)
