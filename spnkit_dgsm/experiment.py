@@ -63,6 +63,19 @@ class ProtocolOptions:
     turned_folds: int | None = 2
 
 
+#: the completion methods of the one DGSM the report compares (``DGSM.complete(method=)``)
+COMPLETION_METHODS = ("max", "sum", "marginals")
+#: completion method -> (row label, note)
+COMPLETION_ROWS = {
+    "max": ("MPE, as in the paper", "MPE: one max-product upward and one downward pass, as in "
+            "the paper"),
+    "sum": ("approximate marginal MAP", "sums upward, max downward: approximate marginal MAP "
+            "of the masked cells"),
+    "marginals": ("per-cell marginal argmax", "beyond the paper: each masked cell set to the "
+                  "argmax of its marginal posterior (one derivative pass)"),
+}
+
+
 def floor_split(dataset, test_floor: int):
     """(train, test, novel) of one fold: known-class places off / on ``test_floor`` and the
     novel-class places on ``test_floor``."""
@@ -122,21 +135,19 @@ def _dgsm_fold(
     known_score, threshold, auc = nov["score"], nov["threshold"], nov.get("auc")
     novel_score = nov.get("novel_score", np.zeros(0))
 
-    # completion: same masks for every method
+    # completion: same masks for every method; every completion method of the one model
     masked = test.polar.astype(np.int64).copy()
     masked[masks] = -1
-    t0 = time.perf_counter()
-    filled = model.complete(masked)
-    t_cmp = (time.perf_counter() - t0) / max(len(test), 1)
-    correct = filled[masks] == test.polar[masks]
-    completion = float(np.mean(correct))
+    methods = {}
+    for method in COMPLETION_METHODS:
+        t0 = time.perf_counter()
+        fill = model.complete(masked, method=method)
+        methods[method] = {"accuracy": float(np.mean(fill[masks] == test.polar[masks])),
+                           "seconds": (time.perf_counter() - t0) / max(len(test), 1),
+                           "fill": fill}
+    default = methods[model.completion if model.completion in methods else "max"]
+    filled = default["fill"]
     unchanged = bool(np.all(filled[~masks] == test.polar[~masks]))
-    # beyond the paper: the per-cell Bayes decision (argmax of each cell's marginal
-    # posterior, one derivative pass) maximises the expected fraction of correct cells
-    t0 = time.perf_counter()
-    marginal_fill = model.cell_marginals(masked).argmax(axis=-1)
-    t_marg = (time.perf_counter() - t0) / max(len(test), 1)
-    marginal_acc = float(np.mean(marginal_fill[masks] == test.polar[masks]))
 
     generated = {c: model.generate(c).tolist() for c in classes}
     return {
@@ -161,11 +172,14 @@ def _dgsm_fold(
             "threshold_tnr": float(np.mean(novel_score < threshold)) if len(novel) else None,
         },
         "completion": {
-            "accuracy": completion,
-            "seconds_per_completion": t_cmp,
+            "method": str(model.completion),
+            "accuracy": default["accuracy"],
+            "seconds_per_completion": default["seconds"],
             "observed_unchanged": unchanged,
-            "marginal_accuracy": marginal_acc,
-            "seconds_per_marginal_completion": t_marg,
+            "by_method": {m: {k: v for k, v in r.items() if k != "fill"}
+                          for m, r in methods.items()},
+            "marginal_accuracy": methods["marginals"]["accuracy"],
+            "seconds_per_marginal_completion": methods["marginals"]["seconds"],
             "examples": _completion_examples(test, masked, filled, masks, classes),
         },
         "generated": generated,
@@ -333,16 +347,14 @@ def _novelty_table(folds: list[dict]) -> tuple[_Table, dict]:
 
 def _completion_table(folds: list[dict]) -> tuple[_Table, dict]:
     cmp_, times = _Table(), {}
-    marginal = "DGSM (per-cell marginal argmax)"
     for f in folds:
         c = f["completion"]
-        cmp_.add("DGSM", c["accuracy"], "MPE: one max-product upward and one downward pass, as "
-                 "in the paper", HOW_CHOSEN["DGSM"])
-        cmp_.add(marginal, c["marginal_accuracy"], "beyond the paper: same model, each masked "
-                 "cell set to the argmax of its marginal posterior (one derivative pass)",
-                 HOW_CHOSEN["DGSM"])
-        times.setdefault("DGSM", []).append(c["seconds_per_completion"])
-        times.setdefault(marginal, []).append(c["seconds_per_marginal_completion"])
+        default = c.get("method", "max")
+        for method, r in c.get("by_method", {}).items():
+            key = "DGSM" if method == default else f"DGSM ({COMPLETION_ROWS[method][0]})"
+            note = COMPLETION_ROWS[method][1] + (" (the default)" if method == default else "")
+            cmp_.add(key, r["accuracy"], note, HOW_CHOSEN["DGSM"])
+            times.setdefault(key, []).append(r["seconds"])
         for row in (f.get("baselines") or {}).get("completion", []):
             key = row["method"]
             cmp_.add(key, row["accuracy"], row.get("note", ""), _how(row))

@@ -148,7 +148,8 @@ PAPER_CLASSIFICATION_ROWS = {"dgsm_classification": ("DGSM (paper settings)", "D
                              "svm_classification": ("SVM (geometric features) (test_floor)",)}
 PAPER_NOVELTY_ROWS = {"dgsm_novelty_auc": ("DGSM (paper settings)", "DGSM"),
                       "ocsvm_novelty_auc": ("one-class SVM (geometric features) (test_floor)",)}
-PAPER_COMPLETION_ROWS = {"dgsm_completion": ("DGSM",), "dcgan_completion": ("dcgan (cartesian)",)}
+PAPER_COMPLETION_ROWS = {"dgsm_completion": ("DGSM (MPE, as in the paper)", "DGSM"),
+                         "dcgan_completion": ("dcgan (cartesian)",)}
 #: the paper's name of each reported row, for a "(not run)" row when ours is missing
 PAPER_ROW_NAMES = {"dgsm_classification": "DGSM", "svm_classification": "SVM (geometric features)",
                    "dgsm_novelty_auc": "DGSM", "ocsvm_novelty_auc": "one-class SVM",
