@@ -56,6 +56,8 @@ OLD_DEFAULTS: dict[str, Any] = {
     "smoothing_decay": 0.0, "initial_count": 1.0, "accumulate_counts": True,
     "upward": "sum", "weighted": False, "init": "random", "refine_iter": 5,
     "class_prior": "train", "completion": "max",
+    # parameters added by issue 11, at the values that reproduce the behaviour before it
+    "objective": "generative", "augment_shifts": (),
 }
 
 ROWS = {

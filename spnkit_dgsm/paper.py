@@ -5,7 +5,7 @@ authors' training: per-class view networks trained on their class's samples only
 hard EM with sums upward and max downward, the unweighted downward choice, 20
 pseudo-counts on every edge that are never reset, no smoothing, full batch, stop
 when the mean training log-likelihood changes by at most 0.05, no soft-EM
-refinement; classification is argmax_y log P(x | y) + log P(y) with the training
+refinement, no rotation augmentation, MPE completion; classification is argmax_y log P(x | y) + log P(y) with the training
 class shares as P(y). ``DGSM.paper()`` builds that model.
 
 :data:`PAPER_RESULTS` are the numbers the paper reports (percent for rates, AUC as a
@@ -32,6 +32,10 @@ PAPER_PARAMS: MappingProxyType = MappingProxyType({
     "tol": 0.05,
     "refine_iter": 0,
     "class_prior": "train",
+    # parameters added after the paper: the values that keep the authors' training
+    "objective": "generative",
+    "augment_shifts": (),
+    "completion": "max",
 })
 
 #: what the paper reports: (mean, std over folds or None), rates in percent, AUC in [0, 1]
