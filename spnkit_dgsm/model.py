@@ -542,6 +542,18 @@ class DGSM(ClassifierMixin, BaseEstimator):
                 f"{path}: expected a DGSM model file (metadata key 'dgsm'), "
                 "got a plain spnkit model"
             )
+        try:
+            model = cls._from_metadata(net, meta)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise spnkit.ModelFileError(
+                f"{path}: DGSM metadata is malformed ({type(exc).__name__}: {exc}); expected "
+                "the 'params', 'classes', 'class_var' and 'class_prior' written by DGSM.save"
+            ) from None
+        check_loaded(model, path)
+        return model
+
+    @classmethod
+    def _from_metadata(cls, net: Any, meta: dict) -> DGSM:
         params = {k: v for k, v in meta["params"].items() if k in cls._param_names()}
         model = cls(**params)
         model.network_ = net
@@ -551,7 +563,6 @@ class DGSM(ClassifierMixin, BaseEstimator):
         model.history_ = list(meta.get("history", []))
         model.n_train_ = int(meta.get("n_train", 0))
         model.train_log_likelihood_ = np.asarray(meta.get("train_log_likelihood", []))
-        check_loaded(model, path)
         return model
 
     @classmethod

@@ -53,3 +53,22 @@ def test_consistent_metadata_loads(tmp_path):
 def test_completion_mode_rejected_at_construction():
     with pytest.raises(ValueError, match=r"completion: expected one of 'max', 'mpe', 'sum', 'marginal_map', 'marginals', got 'avg'"):
         DGSM(completion="avg")
+
+
+@pytest.mark.parametrize(("dgsm_meta", "match"), [
+    ({"version": 1, "classes": ["a", "b"], "class_var": 1, "params": {}},
+     r"KeyError: 'class_prior'"),
+    ({"version": 1, "classes": ["a", "b"], "class_var": 1, "class_prior": [0.5, 0.5],
+      "params": "not a dict"}, r"AttributeError"),
+    ({"version": 1, "classes": ["a", "b"], "class_var": "one", "class_prior": [0.5, 0.5],
+      "params": {}}, r"ValueError: invalid literal"),
+    ({"version": 1, "classes": ["a", "b"], "class_var": 1, "class_prior": [0.5, 0.5],
+      "params": {"completion": "avg"}}, r"completion: expected one of"),
+])
+def test_dgsm_load_malformed_metadata_is_a_model_file_error(tmp_path, dgsm_meta, match):
+    net = spnkit.compile(Sum([Product([Indicator(1, c, 2), Categorical(0, [0.2, 0.3, 0.5])])
+                              for c in range(2)], [0.5, 0.5]))
+    path = tmp_path / "bad.spn"
+    net.save(path, metadata={"dgsm": dgsm_meta})
+    with pytest.raises(ModelFileError, match=r"bad\.spn: DGSM metadata is malformed .*" + match):
+        DGSM.load(path)
