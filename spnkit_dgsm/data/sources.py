@@ -27,6 +27,7 @@ __all__ = [
     "find_floors",
     "floor_name",
     "from_ros_map",
+    "inside_free",
     "load_floors",
     "load_label_map",
     "resolve_labels",
@@ -92,6 +93,19 @@ def _observe(grid: GridMap, x, y, scan_max_range: float):
     return polar, cart, scan
 
 
+def inside_free(grid, x, y, what: str, noun: str = "point") -> tuple[np.ndarray, int, int]:
+    """(mask of the positions inside ``grid`` and not in an occupied cell, how many are
+    outside, how many in occupied cells); warns when any are skipped (``what`` names the
+    source in the warning)."""
+    inside = grid.contains(x, y)
+    in_wall = inside & (grid.value_at(x, y) == 2)
+    n_out, n_wall = int((~inside).sum()), int(in_wall.sum())
+    if n_out or n_wall:
+        warnings.warn(f"{what}: skipped {n_out} {noun}(s) outside the map and {n_wall} inside "
+                      f"occupied cells (of {len(x)})", stacklevel=3)
+    return inside & ~in_wall, n_out, n_wall
+
+
 def from_ros_map(map_yaml, places_csv, label_map=None, floor: int = 0,
                  scan_max_range: float = 10.0) -> Dataset:
     """Dataset from a ROS map (YAML + image) and labelled places (CSV ``x,y[,theta],label``).
@@ -105,13 +119,8 @@ def from_ros_map(map_yaml, places_csv, label_map=None, floor: int = 0,
     places = read_places_csv(places_csv)
     labels, keep, classes = resolve_labels(places["label"], label_map)
     x, y = places["x"], places["y"]
-    inside = grid.contains(x, y)
-    in_wall = inside & (grid.value_at(x, y) == 2)
-    n_out, n_wall = int((~inside).sum()), int(in_wall.sum())
-    if n_out or n_wall:
-        warnings.warn(f"{places_csv}: skipped {n_out} place(s) outside the map and {n_wall} inside "
-                      f"occupied cells (of {len(x)})", stacklevel=2)
-    sel = keep & inside & ~in_wall
+    free, n_out, n_wall = inside_free(grid, x, y, str(places_csv), noun="place")
+    sel = keep & free
     polar, cart, scan = _observe(grid, x[sel], y[sel], scan_max_range)
     meta = {"source": "ros_map", "map_yaml": str(map_yaml), "places_csv": str(places_csv),
             "scan_max_range": float(scan_max_range), "resolution": grid.resolution,

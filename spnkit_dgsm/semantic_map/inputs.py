@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..data.grid import GridMap
+from ..data.sources import inside_free
 
 __all__ = ["MapInput", "from_data_dir", "from_log_file", "from_map_places", "from_map_trajectory",
            "from_simulation", "read_poses_csv", "spaced"]
@@ -68,16 +69,6 @@ def _labels(raw: np.ndarray, label_map) -> tuple[np.ndarray, np.ndarray]:
         out[has] = mapped
         keep[np.flatnonzero(has)[~keep_l]] = False
     return out.astype(str), keep
-
-
-def _inside_free(grid: GridMap, x, y, what: str) -> np.ndarray:
-    inside = grid.contains(x, y)
-    in_wall = inside & (grid.value_at(x, y) == 2)
-    n_out, n_wall = int((~inside).sum()), int(in_wall.sum())
-    if n_out or n_wall:
-        warnings.warn(f"{what}: skipped {n_out} point(s) outside the map and {n_wall} inside "
-                      f"occupied cells (of {len(x)})", stacklevel=3)
-    return inside & ~in_wall
 
 
 def read_poses_csv(path) -> dict[str, np.ndarray]:
@@ -133,7 +124,7 @@ def from_map_places(map_yaml, places_csv, label_map=None, name: str | None = Non
     grid = read_ros_map(map_yaml)
     places = read_places_csv(places_csv)
     labels, keep = _labels(places["label"], label_map)
-    sel = keep & _inside_free(grid, places["x"], places["y"], str(places_csv))
+    sel = keep & inside_free(grid, places["x"], places["y"], str(places_csv), noun="place")[0]
     x, y = places["x"][sel], places["y"][sel]
     return MapInput(_name(map_yaml, name), grid, x, y, places["theta"][sel],
                     polar_from_map(grid, x=x, y=y), labels[sel], kind="places",
@@ -161,7 +152,7 @@ def from_map_trajectory(map_yaml, poses_csv, spacing: float = 0.5, label_map=Non
     idx = spaced(poses["x"], poses["y"], spacing)
     labels, keep = _labels(poses["label"][idx], label_map)
     x, y = poses["x"][idx], poses["y"][idx]
-    sel = keep & _inside_free(grid, x, y, str(poses_csv))
+    sel = keep & inside_free(grid, x, y, str(poses_csv), noun="pose")[0]
     x, y = x[sel], y[sel]
     return MapInput(_name(map_yaml, name), grid, x, y, poses["theta"][idx][sel],
                     polar_from_map(grid, x=x, y=y), labels[sel], kind="trajectory", path=path,
