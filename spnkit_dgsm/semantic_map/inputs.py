@@ -11,7 +11,6 @@ them at the time for logs and the simulator.
 from __future__ import annotations
 
 import csv
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
