@@ -81,7 +81,8 @@ def class_balanced_weights(y: np.ndarray) -> np.ndarray:
 
 
 def _masked_class(X: np.ndarray, class_var: int) -> np.ndarray:
-    y = X[:, class_var]
+    """A copy of ``X`` with the class column missing; every row must have a class."""
+    y = X[:, class_var].astype(np.float64)
     if np.any(np.isnan(y)) or np.any(y < 0):
         raise ValueError(f"class_var {class_var}: every row needs an observed class for "
                          "discriminative or hybrid training, got missing values")
@@ -157,13 +158,7 @@ def log_weight_gradient(
     counts, ll, _ = _netops.soft_counts(net, X, False)
     grad = _softmax_grad(counts, w, ptr)
     if objective == "discriminative":
-        y = X[:, class_var].astype(np.float64)
-        if np.any(np.isnan(y)) or np.any(y < 0):
-            raise ValueError(f"class_var {class_var}: every row needs an observed class for "
-                             "discriminative training, got missing values")
-        Xm = X.copy()
-        Xm[:, class_var] = -1
-        counts_m, ll_m, _ = _netops.soft_counts(net, Xm, False)
+        counts_m, ll_m, _ = _netops.soft_counts(net, _masked_class(X, class_var), False)
         grad = grad - _softmax_grad(counts_m, w, ptr)
         ll = ll - ll_m
     elif objective != "generative":
@@ -207,9 +202,7 @@ class Adam:
         vhat = self.v / (1 - b2**self.t)
         with np.errstate(divide="ignore"):
             theta = np.log(np.asarray(net.weights, dtype=np.float64))
-        step = np.nan_to_num(self.lr * mhat / (np.sqrt(vhat) + self.eps), nan=0.0,
-                             posinf=0.0, neginf=0.0)
-        net.set_weights(segment_softmax(theta + step, ptr))
+        net.set_weights(segment_softmax(theta + self.lr * mhat / (np.sqrt(vhat) + self.eps), ptr))
 
     def to_state(self) -> dict:
         return {"m": self.m, "v": self.v, "t": self.t, "lr": self.lr,
