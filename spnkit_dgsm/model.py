@@ -326,7 +326,8 @@ class DGSM(ClassifierMixin, BaseEstimator):
         if self.objective == "generative":
             val = np.zeros(len(y), dtype=bool)
         grids_all, y_all = grids, y
-        grids, y = _augment(grids, y, self.augment_shifts)
+        # the held-out rows of the hybrid stage's early stopping stay out of EM too
+        grids, y = _augment(grids[~val], y[~val], self.augment_shifts)
         X = self._rows(grids, y)
         t0 = time.perf_counter()
         self.history_ = net.fit(
@@ -360,7 +361,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
                             "n_em_iter": len(self.history_) - 1,
                             "em_seconds": t1 - t0, "hybrid_seconds": time.perf_counter() - t1,
                             "n_epochs": max(len(self.hybrid_history_) - 1, 0)}
-        counts = np.bincount(y.astype(np.int64), minlength=len(classes)).astype(np.float64)
+        counts = np.bincount(y_all.astype(np.int64), minlength=len(classes)).astype(np.float64)
         if self.class_prior == "train":
             prior = counts / counts.sum()
         else:

@@ -30,17 +30,20 @@ def test_hybrid_stage_starts_from_em_and_keeps_the_best_held_out_weights():
     from spnkit.learn.gradient import hybrid_objective
 
     X, y = _hard_toy(0)
+    pairs = np.arange(len(y)) // 2  # one place of each class: held-out groups stay balanced
     kw = dict(SMALL, max_iter=4, refine_iter=1, seed=0, shared_views=True)
     gen = DGSM(**kw).fit(X, y)
     same = DGSM(objective="generative", **kw).fit(X, y)  # EM is deterministic given the seed
     np.testing.assert_array_equal(same.network_.weights, gen.network_.weights)
     hyb = DGSM(objective="hybrid", discriminative_weight=5.0, hybrid_epochs=4, learning_rate=0.02,
-               batch_size=16, patience=4, **kw).fit(X, y)
-    val = _validation_rows(len(y), 0.25, None, 0)
+               batch_size=16, patience=4, **kw).fit(X, y, groups=pairs)
+    val = _validation_rows(len(y), 0.25, pairs, 0)
     yi = np.array([gen.classes_.index(c) for c in y], dtype=float)
     rows = gen._rows(X[val], yi[val])
-    # the first validation score is the EM solution's held-out class-balanced log P(y | x)
-    # (balanced classes: the root's EM weights are the training shares, as fit sets them)
+    # the first validation score is the held-out class-balanced log P(y | x) of the EM
+    # solution fitted without the held-out rows (they stay out of EM too; balanced classes:
+    # the root's EM weights are the training shares, as fit sets them)
+    gen = DGSM(**kw).fit(X[~val], y[~val])
     assert hyb.train_info_["n_epochs"] >= 1
     assert len(hyb.hybrid_history_) == hyb.train_info_["n_epochs"] + 1
     start = hybrid_objective(gen.network_, rows, gen.class_var_, 1.0, generative=False)
