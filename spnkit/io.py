@@ -53,6 +53,24 @@ _BUILTIN_LEAVES: dict[str, type] = {
 }
 
 
+def _make_dir(directory: Path, path: Path, what: str, created: str, unwritable: str) -> None:
+    """Create ``directory`` (and its parents) for the output ``path``, or raise
+    :class:`~spnkit.errors.OutputPathError` naming ``path`` when an ancestor is a file,
+    it cannot be created (``created`` names it in the message) or is not writable."""
+    for anc in [directory, *directory.parents]:
+        if anc.exists():
+            if not anc.is_dir():
+                raise OutputPathError(f"{what} {path}: {anc} is a file, not a directory")
+            break
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(f"{what} {path}: cannot create {created} "
+                              f"({exc.strerror or exc})") from None
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise OutputPathError(f"{what} {path}: {unwritable}")
+
+
 def check_output_path(path: str | os.PathLike, what: str = "output") -> Path:
     """Check that ``path`` can be written (before any long work) and create its parents.
 
@@ -65,18 +83,7 @@ def check_output_path(path: str | os.PathLike, what: str = "output") -> Path:
     if path.is_dir():
         raise OutputPathError(f"{what} {path}: is a directory; expected a file path")
     parent = path.parent
-    for anc in [parent, *parent.parents]:
-        if anc.exists():
-            if not anc.is_dir():
-                raise OutputPathError(f"{what} {path}: {anc} is a file, not a directory")
-            break
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputPathError(f"{what} {path}: cannot create directory {parent} "
-                              f"({exc.strerror or exc})") from None
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputPathError(f"{what} {path}: directory {parent} is not writable")
+    _make_dir(parent, path, what, f"directory {parent}", f"directory {parent} is not writable")
     if path.exists() and not os.access(path, os.W_OK):
         raise OutputPathError(f"{what} {path}: the file exists and is not writable")
     return path
@@ -85,17 +92,7 @@ def check_output_path(path: str | os.PathLike, what: str = "output") -> Path:
 def check_output_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
     """Like :func:`check_output_path` for a directory: create it (and its parents)."""
     path = Path(path)
-    for anc in [path, *path.parents]:
-        if anc.exists():
-            if not anc.is_dir():
-                raise OutputPathError(f"{what} {path}: {anc} is a file, not a directory")
-            break
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputPathError(f"{what} {path}: cannot create it ({exc.strerror or exc})") from None
-    if not os.access(path, os.W_OK | os.X_OK):
-        raise OutputPathError(f"{what} {path}: not writable")
+    _make_dir(path, path, what, "it", "not writable")
     return path
 
 
