@@ -50,7 +50,7 @@ ALIGNED = "aligned"  # the simulator's floor_turns
 
 #: DGSM() parameters before issue 11 (model.py at 9293cd8), pinned
 OLD_DEFAULTS: dict[str, Any] = {
-    "config": None, "views": None, "view_mixtures": None, "view_top_sums": None,
+    "architecture": "dense", "config": None, "views": None, "view_mixtures": None, "view_top_sums": None,
     "class_decompositions": None, "class_subsets": None, "class_mixtures": None,
     "shared_views": False, "max_iter": 300, "tol": 0.05, "smoothing": 0.1,
     "smoothing_decay": 0.0, "initial_count": 1.0, "accumulate_counts": True,

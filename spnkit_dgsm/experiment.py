@@ -98,6 +98,8 @@ def _fit_dgsm(train, opts: ProtocolOptions, fold: int, paper: bool = False):
     if opts.quick:
         params.setdefault("max_iter", 10)
         params.setdefault("refine_iter", 0 if paper else 2)
+        if not paper:
+            params.setdefault("members", 2)
     t0 = time.perf_counter()
     model = (DGSM.paper(**params) if paper else DGSM(**params)).fit(train.polar, train.label)
     return model, time.perf_counter() - t0

@@ -26,9 +26,16 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 
 from ._checks import check_completion, check_loaded
 from .geometry import N_ANGLES, N_CELLS, N_RINGS, N_STATES
-from .structure import build_dgsm_network
+from .structure import build_dgsm_network, set_class_prior
 
 __all__ = ["DGSM", "check_polar"]
+
+#: the network shapes of ``DGSM(architecture=...)``
+ARCHITECTURES = ("mixture", "dense")
+
+#: structure overrides of the "dense" architecture (the DSL config's views and class blocks)
+DENSE_STRUCTURE = ("views", "view_mixtures", "view_top_sums", "class_decompositions",
+                   "class_subsets", "class_mixtures")
 
 #: completion method -> upward pass of the MPE query
 COMPLETION_UPWARD = {"max": "max", "mpe": "max", "sum": "sum", "marginal_map": "sum"}
@@ -75,33 +82,51 @@ class DGSM(ClassifierMixin, BaseEstimator):
 
     Parameters
     ----------
+    architecture:
+        ``None`` (default): ``"dense"`` when ``config``, a view/class structure override or
+        ``shared_views=True`` is given (the options of that architecture, as before this
+        parameter existed), else ``"mixture"``; the choice is ``architecture_`` after fit.
+        ``"mixture"``: per class, an ensemble of ``members`` mixtures of
+        ``components`` factorised components over all cells, each member trained on its
+        own (soft EM from its own seed) and all joined in one SPN
+        (:mod:`spnkit_dgsm.mixture`). Chosen on the development building (simulator
+        seed 1), where it beat the dense random views on classification, novelty and
+        completion (see the report). ``"dense"``: the paper's network from the DSL
+        ``config`` (random dense view SPNs, hard EM); ``DGSM.paper()`` uses it.
+    members, components, mixture_smoothing, mixture_iter:
+        The ``"mixture"`` architecture: ensemble size per class, components per member,
+        Dirichlet pseudo-count of every sum in the M step, and at most this many soft-EM
+        iterations per member (each stops when its mean log-likelihood moves < 1e-3).
     config:
-        Path to a DSL config (TOML/YAML) or a config dict; ``None`` uses the packaged
+        ``architecture="dense"`` only. Path to a DSL config (TOML/YAML) or a config
+        dict; ``None`` uses the packaged
         ``dgsm.toml`` (8 views; per view dense: 1 decomposition, 2 subsets, 4
         mixtures, 14 top sums; per class over views: 4 decompositions, 4 subsets, 5
         mixtures).
     views, view_mixtures, view_top_sums, class_decompositions, class_subsets,
     class_mixtures:
-        Structure overrides (``None`` keeps the config's value).
+        ``architecture="dense"``: structure overrides (``None`` keeps the config's value).
     shared_views:
-        ``False`` (default): every class has its own view sub-networks, so each class
-        sub-network is trained on its class's samples only (as the authors' code did);
+        ``architecture="dense"``. ``False`` (default): every class has its own view
+        sub-networks, so each class sub-network is trained on its class's samples only
+        (as the authors' code did);
         ``True``: the 8 view sub-networks are shared by all classes (smaller network).
     seed:
         Seeds structure generation and weight initialisation.
     max_iter, tol:
-        Hard-EM stopping: at most ``max_iter`` iterations (paper: 300), stop when the
-        mean training log-likelihood changes by less than ``tol`` (authors: 0.05).
+        ``architecture="dense"``. Hard-EM stopping: at most ``max_iter`` iterations
+        (paper: 300), stop when the mean training log-likelihood changes by less than
+        ``tol`` (authors: 0.05).
     smoothing, smoothing_decay, initial_count, accumulate_counts, upward, weighted, init:
-        Hard-EM options passed to :meth:`spnkit.CompiledSPN.fit` (``upward="sum"``:
-        sums upward, max downward, which the paper found best; ``weighted=False``:
+        ``architecture="dense"``. Hard-EM options passed to
+        :meth:`spnkit.CompiledSPN.fit` (``upward="sum"``: sums upward, max downward, which the paper found best; ``weighted=False``:
         the downward pass picks the child with the largest value, ignoring the weight,
         which avoids every sample collapsing onto one product per class). The
         defaults were chosen on a separate development building (simulator seed 1),
         never on the evaluation floors; see the report.
     refine_iter:
-        At most this many soft-EM iterations after hard EM (0 = hard EM only, as in the
-        paper); they stop when the mean log-likelihood changes by less than 1e-6. Soft EM
+        ``architecture="dense"``. At most this many soft-EM iterations after hard EM
+        (0 = hard EM only, as in the paper); they stop when the mean log-likelihood changes by less than 1e-6. Soft EM
         climbs the exact likelihood from the hard-EM solution.
     class_prior:
         ``"train"``: the root weights are the class shares of the training set;
@@ -149,6 +174,11 @@ class DGSM(ClassifierMixin, BaseEstimator):
         self,
         config: str | Path | dict | None = None,
         *,
+        architecture: str | None = None,
+        members: int = 6,
+        components: int = 12,
+        mixture_smoothing: float = 1.0,
+        mixture_iter: int = 50,
         views: int | None = None,
         view_mixtures: int | None = None,
         view_top_sums: int | None = None,
@@ -181,6 +211,11 @@ class DGSM(ClassifierMixin, BaseEstimator):
         verbose: bool = False,
     ) -> None:
         self.config = config
+        self.architecture = architecture
+        self.members = members
+        self.components = components
+        self.mixture_smoothing = mixture_smoothing
+        self.mixture_iter = mixture_iter
         self.views = views
         self.view_mixtures = view_mixtures
         self.view_top_sums = view_top_sums
@@ -244,15 +279,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
             raise RuntimeError("this DGSM is not fitted yet: call fit(polar, labels) first")
 
     def _structure_overrides(self) -> dict[str, Any]:
-        keys = (
-            "views",
-            "view_mixtures",
-            "view_top_sums",
-            "class_decompositions",
-            "class_subsets",
-            "class_mixtures",
-        )
-        out = {k: getattr(self, k) for k in keys if getattr(self, k) is not None}
+        out = {k: getattr(self, k) for k in DENSE_STRUCTURE if getattr(self, k) is not None}
         if not self.shared_views:
             out["blocks[views].per_class"] = True
         return out
@@ -313,6 +340,71 @@ class DGSM(ClassifierMixin, BaseEstimator):
         self.classes_ = classes
         y = np.array([classes.index(s) for s in labels], dtype=np.float64)
 
+        self.architecture_ = self._resolve_architecture()
+        val = _validation_rows(len(y), self.validation_fraction, groups, self.seed)
+        if self.objective == "generative":
+            val = np.zeros(len(y), dtype=bool)
+        grids_all, y_all = grids, y
+        # the held-out rows of the hybrid stage's early stopping stay out of EM too
+        grids, y = _augment(grids[~val], y[~val], self.augment_shifts)
+        prior = self._prior(y_all, len(classes))
+        t0 = time.perf_counter()
+        if self.architecture_ == "mixture":
+            net = self._fit_mixture(grids, y, len(classes), prior)
+        else:
+            net = self._fit_dense(grids, y, classes)
+        self.hybrid_history_ = []
+        t1 = time.perf_counter()
+        if self.objective == "hybrid":
+            self.hybrid_history_ = self._fit_hybrid(net, grids_all, y_all, val)
+        self.train_info_ = {"n_hard_iter": self.n_hard_iter_,
+                            "n_em_iter": len(self.history_) - 1,
+                            "em_seconds": t1 - t0, "hybrid_seconds": time.perf_counter() - t1,
+                            "n_epochs": max(len(self.hybrid_history_) - 1, 0)}
+        self.class_prior_ = prior
+        set_class_prior(net, prior)
+        self.network_ = net
+        self.n_train_ = int(grids_all.shape[0])
+        train_ll = self.score_samples(grids_all)
+        self.train_log_likelihood_ = train_ll
+        return self
+
+    def _resolve_architecture(self) -> str:
+        if self.architecture is None:
+            dense_only = self.config is not None or self.shared_views or any(
+                getattr(self, k) is not None for k in DENSE_STRUCTURE)
+            return "dense" if dense_only else "mixture"
+        if self.architecture not in ARCHITECTURES:
+            raise ValueError(f"architecture: expected one of {list(ARCHITECTURES)} or None, "
+                             f"got {self.architecture!r}")
+        return self.architecture
+
+    def _prior(self, y: np.ndarray, n_classes: int) -> np.ndarray:
+        if self.class_prior == "uniform":
+            return np.full(n_classes, 1.0 / n_classes)
+        counts = np.bincount(y.astype(np.int64), minlength=n_classes).astype(np.float64)
+        return counts / counts.sum()
+
+    def _fit_mixture(self, grids: np.ndarray, y: np.ndarray, n_classes: int,
+                     prior: np.ndarray) -> Any:
+        """The bagged-mixture network (:mod:`spnkit_dgsm.mixture`), trained."""
+        from .mixture import MixtureOptions, build_mixture_network, fit_mixture_ensemble
+
+        opts = MixtureOptions(members=self.members, components=self.components,
+                              smoothing=self.mixture_smoothing, max_iter=self.mixture_iter)
+        members = fit_mixture_ensemble(grids, y.astype(np.int64), n_classes, opts,
+                                       seed=self.seed, progress=self.verbose)
+        self.class_var_ = N_CELLS
+        # history: the ensemble's mean training log-likelihood per soft-EM iteration
+        n_it = max(len(m.history) for ens in members for m in ens)
+        hist = np.array([[m.history[min(i, len(m.history) - 1)] for i in range(n_it)]
+                         for ens in members for m in ens])
+        self.history_ = [float(v) for v in hist.mean(axis=0)]
+        self.n_hard_iter_ = 0
+        return build_mixture_network(members, prior)
+
+    def _fit_dense(self, grids: np.ndarray, y: np.ndarray, classes: list[str]) -> Any:
+        """The paper's network from the DSL config, trained with hard then soft EM."""
         built = build_dgsm_network(
             n_classes=len(classes),
             class_names=classes,
@@ -322,14 +414,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         )
         self.class_var_ = built.class_var
         net = built.network
-        val = _validation_rows(len(y), self.validation_fraction, groups, self.seed)
-        if self.objective == "generative":
-            val = np.zeros(len(y), dtype=bool)
-        grids_all, y_all = grids, y
-        # the held-out rows of the hybrid stage's early stopping stay out of EM too
-        grids, y = _augment(grids[~val], y[~val], self.augment_shifts)
         X = self._rows(grids, y)
-        t0 = time.perf_counter()
         self.history_ = net.fit(
             X,
             method="hard_em",
@@ -353,26 +438,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
             refined = net.fit(X, method="soft_em", max_iter=self.refine_iter, tol=1e-6,
                               smoothing=min(self.smoothing, 0.01), verbose=self.verbose)
             self.history_ = list(self.history_) + list(refined)[1:]
-        self.hybrid_history_ = []
-        t1 = time.perf_counter()
-        if self.objective == "hybrid":
-            self.hybrid_history_ = self._fit_hybrid(net, grids_all, y_all, val)
-        self.train_info_ = {"n_hard_iter": self.n_hard_iter_,
-                            "n_em_iter": len(self.history_) - 1,
-                            "em_seconds": t1 - t0, "hybrid_seconds": time.perf_counter() - t1,
-                            "n_epochs": max(len(self.hybrid_history_) - 1, 0)}
-        counts = np.bincount(y_all.astype(np.int64), minlength=len(classes)).astype(np.float64)
-        if self.class_prior == "train":
-            prior = counts / counts.sum()
-        else:
-            prior = np.full(len(classes), 1.0 / len(classes))
-        self.class_prior_ = prior
-        built.set_class_prior(net, prior)
-        self.network_ = net
-        self.n_train_ = int(grids_all.shape[0])
-        train_ll = self.score_samples(grids_all)
-        self.train_log_likelihood_ = train_ll
-        return self
+        return net
 
     def _fit_hybrid(self, net: Any, grids: np.ndarray, y: np.ndarray,
                     val: np.ndarray) -> list[float]:
@@ -558,6 +624,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         params = {k: v for k, v in meta["params"].items() if k in cls._param_names()}
         model = cls(**params)
         model.network_ = net
+        model.architecture_ = model._resolve_architecture()
         model.classes_ = list(meta["classes"])
         model.class_var_ = int(meta["class_var"])
         model.class_prior_ = np.asarray(meta["class_prior"], dtype=np.float64)

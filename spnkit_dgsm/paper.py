@@ -21,6 +21,7 @@ __all__ = ["PAPER_PARAMS", "PAPER_RESULTS", "paper_params"]
 
 #: the authors' training settings as DGSM constructor parameters
 PAPER_PARAMS: MappingProxyType = MappingProxyType({
+    "architecture": "dense",
     "shared_views": False,
     "upward": "sum",
     "weighted": False,

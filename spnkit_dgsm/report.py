@@ -3,7 +3,7 @@
 Figures (PNG, matplotlib Agg): normalised confusion matrices, pooled ROC curves,
 generated prototype grid per class (polar images), completion examples (true,
 masked, filled with the mask outlined), and training curves (mean training
-log-likelihood per hard-EM iteration, per fold).
+log-likelihood per EM iteration, per fold).
 """
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def _fig_training(summary: dict, out: Path) -> str:
         h = f["history"]
         ax.plot(range(len(h)), h,
                 label=f"fold {k + 1} (test floor {f.get('floor_name', f['floor'])})")
-    ax.set_xlabel("hard-EM iteration")
+    ax.set_xlabel("EM iteration (mixture: mean over the ensemble members)")
     ax.set_ylabel("mean training log-likelihood")
     ax.legend(fontsize=7)
     return _save(fig, out / "training.png", dpi=110)
@@ -324,7 +324,10 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
     md = [
         "# DGSM reproduction report",
         "",
-        "One DGSM per fold (leave one floor out), trained once with hard EM and used for all four experiments.",
+        "One DGSM per fold (leave one floor out), trained once and used for all four experiments. "
+        "DGSM() is the bagged-mixture architecture (per class, an ensemble of mixtures of "
+        "factorised components, soft EM; chosen on the development building); the "
+        "\"paper settings\" rows are the authors' dense random views trained with hard EM.",
         "",
         *ctx_lines,
         f"- total protocol time: {summary['seconds']:.0f} s",
@@ -361,7 +364,9 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
     parts = [
         f"<!doctype html><html><head><meta charset='utf-8'><title>DGSM report</title><style>{style}</style></head><body>",
         "<h1>DGSM reproduction report</h1>",
-        "<p>One DGSM per fold (leave one floor out), trained once with hard EM and used for all four experiments.</p>",
+        "<p>One DGSM per fold (leave one floor out), trained once and used for all four experiments. "
+        "DGSM() is the bagged-mixture architecture (chosen on the development building); the "
+        "paper-settings rows are the authors' dense random views trained with hard EM.</p>",
         "<ul>" + "".join(f"<li>{html.escape(f'{k}: {v}')}</li>" for k, v in context.items())
         + f"<li>total protocol time: {summary['seconds']:.0f} s</li></ul>",
         "<h2>Semantic place classification</h2>", _html_table(tables["classification"]),

@@ -18,7 +18,7 @@ from spnkit.dsl import build
 
 from .plugin import dgsm_config_path
 
-__all__ = ["DGSMNetwork", "build_dgsm_network"]
+__all__ = ["DGSMNetwork", "build_dgsm_network", "set_class_prior"]
 
 #: DGSM estimator parameter -> DSL key paths it overrides.
 OVERRIDE_KEYS: dict[str, tuple[str, ...]] = {
@@ -42,19 +42,24 @@ class DGSMNetwork:
 
     def set_class_prior(self, net: Any, prior: np.ndarray) -> None:
         """Put ``prior`` (one value per class, in class order) on the root sum's weights."""
-        prior = np.asarray(prior, dtype=np.float64)
-        root = int(net.root_index)
-        pos = int(np.searchsorted(net.sum_nodes, root))
-        if pos >= net.sum_nodes.size or net.sum_nodes[pos] != root:
-            raise ValueError("the DGSM root is not a sum node; cannot set a class prior")
-        lo, hi = int(net.sum_edge_ptr[pos]), int(net.sum_edge_ptr[pos + 1])
-        if hi - lo != prior.size:
-            raise ValueError(
-                f"class prior: expected {hi - lo} values (one per root child), got {prior.size}"
-            )
-        w = np.array(net.weights, dtype=np.float64)
-        w[lo:hi] = prior
-        net.set_weights(w)
+        set_class_prior(net, prior)
+
+
+def set_class_prior(net: Any, prior: np.ndarray) -> None:
+    """Put ``prior`` (one value per class, in class order) on the root sum's weights."""
+    prior = np.asarray(prior, dtype=np.float64)
+    root = int(net.root_index)
+    pos = int(np.searchsorted(net.sum_nodes, root))
+    if pos >= net.sum_nodes.size or net.sum_nodes[pos] != root:
+        raise ValueError("the DGSM root is not a sum node; cannot set a class prior")
+    lo, hi = int(net.sum_edge_ptr[pos]), int(net.sum_edge_ptr[pos + 1])
+    if hi - lo != prior.size:
+        raise ValueError(
+            f"class prior: expected {hi - lo} values (one per root child), got {prior.size}"
+        )
+    w = np.array(net.weights, dtype=np.float64)
+    w[lo:hi] = prior
+    net.set_weights(w)
 
 
 def build_dgsm_network(

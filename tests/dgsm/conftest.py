@@ -64,4 +64,12 @@ def small_model(toy_data):
     (X, y), _ = toy_data
     # the paper's structure (packaged config); a few hard-EM iterations suffice here
     # shared views keep the tests fast; the per-class default is tested separately
-    return DGSM(max_iter=6, tol=1e-3, shared_views=True, refine_iter=2, seed=3).fit(X, y)
+    return DGSM(architecture="dense", max_iter=6, tol=1e-3, shared_views=True, refine_iter=2,
+                seed=3).fit(X, y)
+
+
+@pytest.fixture(scope="session")
+def mixture_model(toy_data):
+    """The default architecture (bagged mixtures), small: 2 members of 2 components."""
+    (X, y), _ = toy_data
+    return DGSM(members=2, components=2, seed=3).fit(X, y)

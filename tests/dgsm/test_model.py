@@ -10,6 +10,12 @@ from spnkit_dgsm import DGSM
 from .conftest import CLASSES, SMALL, toy_grid
 
 
+@pytest.fixture(params=["dense", "mixture"])
+def model(request, small_model, mixture_model):
+    """Both architectures: the paper's dense views and the default bagged mixture."""
+    return small_model if request.param == "dense" else mixture_model
+
+
 def _log_max_product(root, X) -> np.ndarray:
     """Independent log-space max-product value of the IR at full assignments (rows of X)."""
     from spnkit import Indicator, Product, Sum, topological_order
@@ -32,49 +38,49 @@ def _log_max_product(root, X) -> np.ndarray:
     return val[id(root)]
 
 
-def test_posteriors_sum_to_one_and_classify_the_toy_classes(small_model, toy_data):
+def test_posteriors_sum_to_one_and_classify_the_toy_classes(model, toy_data):
     _, (Xt, yt) = toy_data
-    proba = small_model.predict_proba(Xt)
+    proba = model.predict_proba(Xt)
     assert proba.shape == (len(Xt), 4)
     np.testing.assert_allclose(proba.sum(axis=1), 1.0, atol=1e-9)
-    assert list(small_model.classes_) == list(CLASSES)
-    assert np.mean(small_model.predict(Xt) == yt) > 0.9
+    assert list(model.classes_) == list(CLASSES)
+    assert np.mean(model.predict(Xt) == yt) > 0.9
 
 
-def test_score_samples_is_log_of_the_sum_over_classes(small_model, toy_data):
+def test_score_samples_is_log_of_the_sum_over_classes(model, toy_data):
     _, (Xt, _) = toy_data
-    joint = small_model.class_log_likelihood(Xt[:5])
+    joint = model.class_log_likelihood(Xt[:5])
     np.testing.assert_allclose(
-        small_model.score_samples(Xt[:5]), np.logaddexp.reduce(joint, axis=1), rtol=1e-6
+        model.score_samples(Xt[:5]), np.logaddexp.reduce(joint, axis=1), rtol=1e-6
     )
-    proba, log_px = small_model.classify_and_score(Xt[:5])
-    np.testing.assert_allclose(log_px, small_model.score_samples(Xt[:5]), rtol=1e-6)
+    proba, log_px = model.classify_and_score(Xt[:5])
+    np.testing.assert_allclose(log_px, model.score_samples(Xt[:5]), rtol=1e-6)
     # the network's generic posterior (one upward pass per class value) agrees
-    rows = small_model._rows(Xt[:5])
+    rows = model._rows(Xt[:5])
     np.testing.assert_allclose(
-        proba, small_model.network_.posterior(rows, small_model.class_var_), atol=1e-6
+        proba, model.network_.posterior(rows, model.class_var_), atol=1e-6
     )
 
 
-def test_completion_changes_only_masked_cells(small_model, toy_data):
+def test_completion_changes_only_masked_cells(model, toy_data):
     _, (Xt, _) = toy_data
     masked = Xt.copy()
     masked[:, :, 20:34] = -1
-    filled = small_model.complete(masked)
+    filled = model.complete(masked)
     keep = masked >= 0
     assert np.array_equal(filled[keep], Xt[keep])
     assert set(np.unique(filled[:, :, 20:34])) <= {0, 1, 2}
     assert np.mean(filled[:, :, 20:34] == Xt[:, :, 20:34]) > 0.7  # chance is about 0.4
 
 
-def test_completion_matches_brute_force_max_product(small_model, toy_data):
+def test_completion_matches_brute_force_max_product(model, toy_data):
     _, (Xt, _) = toy_data
     grid = Xt[3].copy()
     cells = [(2, 5), (17, 50)]
     for r, a in cells:
         grid[r, a] = -1
-    filled = small_model.complete(grid[None], method="max")[0]
-    root = small_model.network_.to_ir()
+    filled = model.complete(grid[None], method="max")[0]
+    root = model.network_.to_ir()
     base = np.r_[grid.reshape(-1), -1].astype(float)  # class missing: the root maxes over it
     candidates = []
     for code in range(9):
@@ -88,48 +94,48 @@ def test_completion_matches_brute_force_max_product(small_model, toy_data):
     assert [int(filled[r, a]) for r, a in cells] == arg
 
 
-def test_generated_grids_are_class_prototypes(small_model):
-    gens = {c: small_model.generate(c) for c in CLASSES}
+def test_generated_grids_are_class_prototypes(model):
+    gens = {c: model.generate(c) for c in CLASSES}
     assert all(g.shape == (21, 56) for g in gens.values())
     keys = list(gens)
     for i, a in enumerate(keys):
         for b in keys[i + 1:]:
             assert not np.array_equal(gens[a], gens[b]), (a, b)
     # each prototype is the best grid for its own class among the prototypes
-    root = small_model.network_.to_ir()
+    root = model.network_.to_ir()
     protos = np.array([gens[c].reshape(-1) for c in CLASSES], dtype=float)
     for y, c in enumerate(CLASSES):
         values = _log_max_product(root, np.c_[protos, np.full(len(CLASSES), y)])
         assert values[y] >= values.max() - 1e-9, (c, values)
     with pytest.raises(ValueError, match="unknown class"):
-        small_model.generate("kitchen")
+        model.generate("kitchen")
 
 
-def test_novel_places_score_lower_than_known(small_model, toy_data):
+def test_novel_places_score_lower_than_known(model, toy_data):
     _, (Xt, _) = toy_data
     rng = np.random.default_rng(9)
     novel = np.stack([toy_grid("novel", rng) for _ in range(10)])
-    assert small_model.score_samples(novel).mean() < small_model.score_samples(Xt).mean()
+    assert model.score_samples(novel).mean() < model.score_samples(Xt).mean()
 
 
-def test_save_load_gives_identical_predictions(small_model, toy_data, tmp_path):
+def test_save_load_gives_identical_predictions(model, toy_data, tmp_path):
     _, (Xt, _) = toy_data
     path = tmp_path / "dgsm.spn"
-    small_model.save(path)
+    model.save(path)
     loaded = DGSM.load(path)
-    assert loaded.classes_ == small_model.classes_
-    np.testing.assert_array_equal(loaded.predict_proba(Xt), small_model.predict_proba(Xt))
+    assert loaded.classes_ == model.classes_
+    np.testing.assert_array_equal(loaded.predict_proba(Xt), model.predict_proba(Xt))
     np.testing.assert_array_equal(loaded.complete(np.where(Xt > 1, -1, Xt)),
-                                  small_model.complete(np.where(Xt > 1, -1, Xt)))
+                                  model.complete(np.where(Xt > 1, -1, Xt)))
 
 
-def test_bad_input_is_rejected_with_clear_errors(small_model):
+def test_bad_input_is_rejected_with_clear_errors(model):
     with pytest.raises(ValueError, match=r"shape \(N, 21, 56\)"):
-        small_model.predict(np.zeros((3, 56, 21), dtype=int))
+        model.predict(np.zeros((3, 56, 21), dtype=int))
     bad = np.zeros((1, 21, 56), dtype=int)
     bad[0, 4, 7] = 3
     with pytest.raises(ValueError, match=r"\[0, 4, 7\].*got 3"):
-        small_model.predict(bad)
+        model.predict(bad)
     with pytest.raises(ValueError, match="labels"):
         DGSM(**SMALL).fit(np.zeros((4, 21, 56), dtype=int), ["corridor"] * 3)
     with pytest.raises(RuntimeError, match="not fitted"):
@@ -147,7 +153,7 @@ def test_params_round_trip_sklearn_style():
 
 def test_default_structure_gives_each_class_its_own_view_networks(toy_data):
     (X, y), (Xt, _) = toy_data
-    model = DGSM(max_iter=2, refine_iter=1, seed=0).fit(X[::2], y[::2])
+    model = DGSM(architecture="dense", max_iter=2, refine_iter=1, seed=0).fit(X[::2], y[::2])
     net = model.network_
     root = net.to_ir()
     # below the root: Product([Indicator(Y=c), class block]); collect each block's sums
@@ -162,17 +168,17 @@ def test_default_structure_gives_each_class_its_own_view_networks(toy_data):
     assert model.n_hard_iter_ <= 2 and len(model.history_) == model.n_hard_iter_ + 2
 
 
-def test_cell_marginals_match_posterior_of_each_cell(small_model, toy_data):
+def test_cell_marginals_match_posterior_of_each_cell(model, toy_data):
     _, (Xt, _) = toy_data
     masked = Xt[:2].copy()
     masked[:, :, 10:24] = -1
-    marg = small_model.cell_marginals(masked)
+    marg = model.cell_marginals(masked)
     assert marg.shape == (2, 21, 56, 3)
     np.testing.assert_allclose(marg.sum(axis=-1), 1.0, atol=1e-6)
-    rows = small_model._rows(masked)
+    rows = model._rows(masked)
     for r, a in [(0, 10), (5, 17), (20, 23)]:
         v = r * 56 + a
-        expect = small_model.network_.posterior(rows, v)  # K upward passes, no derivatives
+        expect = model.network_.posterior(rows, v)  # K upward passes, no derivatives
         np.testing.assert_allclose(marg[:, r, a], expect, atol=1e-4)
     observed = masked >= 0
     assert np.all(marg[observed].max(axis=-1) == 1.0)

@@ -1,0 +1,97 @@
+"""How the DGSM defaults were chosen: variants on the DEVELOPMENT building only.
+
+    python benchmarks/select_dgsm.py [--variants mix4x10,mix12x6,...] [--folds 4]
+        [--out select_dgsm.md]
+
+The development building is the simulator with seed 1 (never seed 0, the evaluation
+building), aligned floors, leave one floor out. Every variant runs the report's own
+fold function (``spnkit_dgsm.experiment``), so the three numbers per fold are the
+report's: classification rate (mean per-class recall), novelty AUC (known test places
+against the novel places of the test floor) and completion accuracy (the report's
+masks: 14 consecutive angle bins, all rings), plus the fit time.
+
+Variants (``--variants``, comma separated):
+
+- ``dense``: the dense random views of the paper's structure with the defaults of
+  before the mixture architecture (hard EM + soft refinement, 180-degree augmentation);
+- ``mixKxM``: the bagged mixture with K components per member and M members;
+- ``mixKxM-noaug``: the same without the 180-degree augmentation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import time
+from typing import Any
+
+import numpy as np
+
+from spnkit.io import atomic_open
+from spnkit_dgsm.baselines.completion import make_view_masks
+from spnkit_dgsm.data import default_dataset
+from spnkit_dgsm.experiment import ProtocolOptions, _dgsm_fold, floor_split
+
+DEV_SEED = 1
+
+
+def variant_params(name: str) -> dict[str, Any]:
+    """DGSM parameters of a variant name (see the module docstring)."""
+    if name == "dense":
+        return {"architecture": "dense"}
+    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug)?", name)
+    if not m:
+        raise SystemExit(f"unknown variant {name!r}: expected 'dense' or 'mixKxM[-noaug]'")
+    params: dict[str, Any] = {"architecture": "mixture", "components": int(m[1]),
+                              "members": int(m[2])}
+    if m[3]:
+        params["augment_shifts"] = ()
+    return params
+
+
+def run_variant(ds, name: str, folds: int) -> list[dict[str, float]]:
+    opts = ProtocolOptions(seed=DEV_SEED, progress=False, paper_row=False,
+                           model_params=variant_params(name))
+    rows = []
+    for k in range(folds):
+        train, test, novel = floor_split(ds, k)
+        masks = make_view_masks(len(test), seed=10_000 + opts.seed * 100 + k, bins=opts.mask_bins)
+        r = _dgsm_fold(train, test, novel, masks, opts, k)
+        rows.append({"cls": 100 * r["classification_rate"], "auc": r["novelty"]["auc"] or np.nan,
+                     "compl": 100 * r["completion"]["accuracy"], "fit": r["fit_seconds"]})
+        print(f"{name} fold {k}: " + ", ".join(f"{a} {b:.3f}" for a, b in rows[-1].items()),
+              flush=True)
+    return rows
+
+
+def table(results: dict[str, list[dict[str, float]]]) -> str:
+    out = ["| variant | class. rate % | novelty AUC | completion % | fit s | per fold (class.) |",
+           "|---|---|---|---|---|---|"]
+    for name, rows in results.items():
+        col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        out.append(f"| {name} | {col['cls'].mean():.1f} ± {col['cls'].std():.1f} | "
+                   f"{np.nanmean(col['auc']):.3f} | {col['compl'].mean():.1f} | "
+                   f"{np.median(col['fit']):.0f} | "
+                   + " / ".join(f"{v:.1f}" for v in col["cls"]) + " |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--variants", default="dense,mix4x10,mix8x10,mix12x6,mix16x8,mix12x6-noaug")
+    p.add_argument("--folds", type=int, default=4)
+    p.add_argument("--out", default="select_dgsm.md")
+    a = p.parse_args(argv)
+    ds = default_dataset(seed=DEV_SEED, floor_turns="aligned")
+    t0 = time.perf_counter()
+    results = {v: run_variant(ds, v, a.folds) for v in a.variants.split(",")}
+    md = (f"Development building (simulator seed {DEV_SEED}, aligned floors), {a.folds} "
+          f"leave-one-floor-out folds, {time.perf_counter() - t0:.0f} s.\n\n{table(results)}\n")
+    print(md)
+    with atomic_open(a.out, "w") as fh:
+        fh.write(md)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,202 @@
+"""The bagged-mixture DGSM: per class, an ensemble of mixtures of factorised components.
+
+The network over the cells and the class variable ``Y`` is one SPN::
+
+    root = sum_c P(y=c) [Y=c] * ( sum_m sum_k (w_cmk / M) prod_v sum_s theta_cmkvs [x_v=s] )
+
+i.e. per class a sum over ``M`` ensemble members (each trained on its own from its
+own seed, then joined with weight ``1/M``: bagging by initialisation) of ``K``
+products over all cells of per-cell categorical sums. The member and component sums
+are written as one sum node per class (weights ``w_cmk / M``), which is the same
+function as a sum over member sums.
+
+Why this shape: on the development building (simulator seed 1, 4 leave-one-floor-out
+folds) it was the best classifier, novelty detector and completer of every SPN we
+tried, including the paper's dense random views (see the report's "how chosen"
+column and the issue-11 note). A single mixture of ``M*K`` components trained jointly
+is worse (the ensemble's gain is variance reduction across independently trained
+members, which joint EM would undo).
+
+Members are trained by :func:`fit_member`: soft EM written with dense matrix
+products over the one-hot cells, the exact E and M steps of spnkit's soft EM on this
+network shape (``tests/dgsm/test_mixture.py`` checks one step against
+``CompiledSPN.fit(method="soft_em")`` on the assembled network); the matrix-product
+form is ~100x faster than the general kernels on this wide, shallow shape.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+import spnkit
+from spnkit import Indicator, Product, Sum
+
+from .geometry import N_CELLS, N_STATES
+
+__all__ = ["MixtureOptions", "MemberParams", "build_mixture_network", "fit_member",
+           "fit_mixture_ensemble", "em_step", "one_hot"]
+
+
+@dataclass(frozen=True)
+class MixtureOptions:
+    """Knobs of the bagged mixture (defaults chosen on the development building)."""
+
+    members: int = 6
+    components: int = 12
+    smoothing: float = 1.0
+    max_iter: int = 50
+    #: stop a member when its mean log-likelihood per grid moves less than this
+    tol: float = 1e-3
+
+    def check(self) -> MixtureOptions:
+        for name in ("members", "components", "max_iter"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"mixture {name}: expected an integer >= 1, got {v!r}")
+        if not self.smoothing > 0:
+            raise ValueError(f"mixture smoothing: expected a value > 0, got {self.smoothing!r}")
+        return self
+
+
+@dataclass
+class MemberParams:
+    """One member's parameters for one class: log component weights (K,) and log
+    per-cell state probabilities (K, n_cells, n_states)."""
+
+    log_weights: np.ndarray
+    log_theta: np.ndarray
+    history: list[float]
+
+
+def one_hot(grids: np.ndarray, n_states: int = N_STATES) -> np.ndarray:
+    """(N, ...) integer states -> (N, cells * n_states) float32; -1 (missing) -> all 0.
+
+    A missing cell adds 0 to ``X @ log theta``: it is summed out (its states'
+    probabilities sum to 1).
+    """
+    flat = np.asarray(grids).reshape(len(grids), -1)
+    return (flat[..., None] == np.arange(n_states)).astype(np.float32).reshape(len(flat), -1)
+
+
+def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
+    m = np.max(a, axis=axis, keepdims=True)
+    m = np.where(np.isfinite(m), m, 0.0)
+    return np.squeeze(m, axis) + np.log(np.sum(np.exp(a - m), axis=axis))
+
+
+def missing_cells(X: np.ndarray, n_states: int = N_STATES) -> np.ndarray | None:
+    """(N, cells) float32 mask of the missing cells of one-hot rows, or None if none is."""
+    miss = X.reshape(len(X), -1, n_states).sum(axis=-1) == 0
+    return miss.astype(np.float32) if miss.any() else None
+
+
+def _m_step(X: np.ndarray, resp: np.ndarray, n_states: int, smoothing: float,
+            log_theta: np.ndarray | None = None,
+            missing: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(log weights, log theta) from responsibilities (N, K); Dirichlet ``smoothing`` on
+    every sum, as spnkit's M step (counts + smoothing, normalised). A missing cell
+    (all-zero one-hot) counts its states in proportion to the current ``log_theta``
+    (its posterior given the component), as the soft-EM expected counts do."""
+    k = resp.shape[1]
+    counts = (resp.T @ X).astype(np.float64).reshape(k, -1, n_states)
+    if log_theta is not None and missing is not None:
+        counts += (resp.T @ missing).astype(np.float64)[..., None] * np.exp(log_theta)
+    counts += smoothing
+    log_theta = np.log(counts / counts.sum(axis=-1, keepdims=True))
+    w = resp.sum(axis=0, dtype=np.float64) + smoothing
+    return np.log(w / w.sum()), log_theta
+
+
+def component_log_likelihood(X: np.ndarray, log_weights: np.ndarray,
+                             log_theta: np.ndarray) -> np.ndarray:
+    """log w_k + log P(x | k): (N, K) for one-hot rows ``X`` (:func:`one_hot`)."""
+    k = log_theta.shape[0]
+    return X @ log_theta.reshape(k, -1).T.astype(np.float32) + log_weights
+
+
+def em_step(X: np.ndarray, log_weights: np.ndarray, log_theta: np.ndarray,
+            smoothing: float, missing: np.ndarray | None = None,
+            ) -> tuple[np.ndarray, np.ndarray, float]:
+    """One soft-EM iteration; returns (log weights, log theta, mean log-likelihood
+    before the step). ``missing``: :func:`missing_cells` of ``X``."""
+    ll = component_log_likelihood(X, log_weights, log_theta).astype(np.float64)
+    tot = _logsumexp(ll, axis=1)
+    resp = np.exp(ll - tot[:, None]).astype(np.float32)
+    lw, lt = _m_step(X, resp, log_theta.shape[-1], smoothing, log_theta, missing)
+    return lw, lt, float(tot.mean())
+
+
+def fit_member(X: np.ndarray, opts: MixtureOptions, rng: np.random.Generator,
+               n_states: int = N_STATES) -> MemberParams:
+    """Soft EM of one K-component mixture from random (Dirichlet) responsibilities."""
+    resp = rng.dirichlet(np.ones(opts.components), size=X.shape[0]).astype(np.float32)
+    lw, lt = _m_step(X, resp, n_states, opts.smoothing)
+    missing = missing_cells(X, n_states)
+    history: list[float] = []
+    for _ in range(opts.max_iter):
+        lw, lt, ll = em_step(X, lw, lt, opts.smoothing, missing)
+        history.append(ll)
+        if len(history) > 1 and abs(history[-1] - history[-2]) < opts.tol:
+            break
+    return MemberParams(lw, lt, history)
+
+
+def fit_mixture_ensemble(grids: np.ndarray, y: np.ndarray, n_classes: int,
+                         opts: MixtureOptions, seed: int,
+                         progress: bool = False) -> list[list[MemberParams]]:
+    """``members[c][m]``: every class's ensemble, each member from its own seed."""
+    from tqdm.auto import tqdm
+
+    opts.check()
+    out: list[list[MemberParams]] = []
+    bar = tqdm(total=n_classes * opts.members, desc="mixture members", disable=not progress,
+               leave=False)
+    for c in range(n_classes):
+        rows = grids[y == c]
+        if len(rows) == 0:
+            raise ValueError(f"class {c}: no training grids")
+        X = one_hot(rows)
+        members = []
+        for m in range(opts.members):
+            rng = np.random.default_rng([int(seed), c, m])
+            members.append(fit_member(X, opts, rng))
+            bar.update()
+        out.append(members)
+    bar.close()
+    return out
+
+
+def build_mixture_network(members: Sequence[Sequence[MemberParams]], prior: np.ndarray,
+                          n_cells: int = N_CELLS,
+                          n_states: int = N_STATES) -> spnkit.CompiledSPN:
+    """The one SPN of the ensemble (class variable ``n_cells``), compiled.
+
+    Valid by construction (every product multiplies disjoint cells, every sum mixes
+    nodes over the same scope), so the nodes go to the compiler in topological order
+    without the generic validity check and sort (``spnkit.validate`` of a small
+    instance is in the tests); that halves the build time on the 200k-node network.
+    """
+    n_classes = len(members)
+    ind = [[Indicator(v, s, n_states) for s in range(n_states)] for v in range(n_cells)]
+    order: list = [leaf for cell in ind for leaf in cell]
+    class_nodes = []
+    for c, ens in enumerate(members):
+        comps, weights = [], []
+        for mem in ens:
+            theta = np.exp(mem.log_theta)
+            w = np.exp(mem.log_weights) / len(ens)
+            for k in range(theta.shape[0]):
+                sums = [Sum(ind[v], theta[k, v]) for v in range(n_cells)]
+                comps.append(Product(sums))
+                order.extend(sums)
+                order.append(comps[-1])
+                weights.append(float(w[k]))
+        mix = Sum(comps, weights, name=f"class_mixture:{c}")
+        y_c = Indicator(n_cells, c, n_classes)
+        class_nodes.append(Product([y_c, mix], name=f"class:{c}"))
+        order.extend([mix, y_c, class_nodes[-1]])
+    order.append(Sum(class_nodes, [float(p) for p in prior]))
+    return spnkit.CompiledSPN.from_order(order)
