@@ -57,7 +57,7 @@ OLD_DEFAULTS: dict[str, Any] = {
     "upward": "sum", "weighted": False, "init": "random", "refine_iter": 5,
     "class_prior": "train", "completion": "max",
     # parameters added by issue 11, at the values that reproduce the behaviour before it
-    "objective": "generative", "augment_shifts": (),
+    "objective": "generative", "augment_shifts": (), "augment_mirror": False,
 }
 
 ROWS = {

@@ -15,7 +15,8 @@ Variants (``--variants``, comma separated):
 - ``dense``: the dense random views of the paper's structure with the defaults of
   before the mixture architecture (hard EM + soft refinement, 180-degree augmentation);
 - ``mixKxM``: the bagged mixture with K components per member and M members;
-- ``mixKxM-noaug``: the same without the 180-degree augmentation.
+- ``mixKxM-noaug``: the same without the 180-degree augmentation;
+- ``mixKxM-mirror``: the same with mirror images added too (``augment_mirror=True``).
 """
 
 from __future__ import annotations
@@ -39,13 +40,16 @@ def variant_params(name: str) -> dict[str, Any]:
     """DGSM parameters of a variant name (see the module docstring)."""
     if name == "dense":
         return {"architecture": "dense"}
-    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug)?", name)
+    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-mirror)?", name)
     if not m:
-        raise SystemExit(f"unknown variant {name!r}: expected 'dense' or 'mixKxM[-noaug]'")
+        raise SystemExit(f"unknown variant {name!r}: expected 'dense' or "
+                         "'mixKxM[-noaug|-mirror]'")
     params: dict[str, Any] = {"architecture": "mixture", "components": int(m[1]),
                               "members": int(m[2])}
-    if m[3]:
+    if m[3] == "-noaug":
         params["augment_shifts"] = ()
+    elif m[3] == "-mirror":
+        params["augment_mirror"] = True
     return params
 
 

@@ -156,6 +156,10 @@ class DGSM(ClassifierMixin, BaseEstimator):
         (rotation augmentation). Default ``(28,)``: a 180-degree copy of every grid,
         chosen on the development building (classification +3.5 / +2.1 points on two
         dev folds, see the report); ``()`` (no augmentation) is the old behaviour.
+    augment_mirror:
+        Also add the mirror image of every training grid (and of its shifted copies):
+        the angle axis reversed, a reflection of the place about the map's x axis
+        (with the 180-degree shift it gives the reflection about the y axis too).
     completion:
         Default of :meth:`complete`: ``"max"`` (or ``"mpe"``): max-product MPE over the
         missing cells and the class jointly, as in the paper; ``"sum"`` (or
@@ -208,6 +212,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         validation_fraction: float = 0.25,
         early_stopping: str = "conditional",
         augment_shifts: Sequence[int] = (28,),
+        augment_mirror: bool = False,
         verbose: bool = False,
     ) -> None:
         self.config = config
@@ -245,6 +250,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         self.validation_fraction = validation_fraction
         self.early_stopping = early_stopping
         self.augment_shifts = augment_shifts
+        self.augment_mirror = augment_mirror
         self.verbose = verbose
 
     # ------------------------------------------------------------------ params
@@ -346,7 +352,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
             val = np.zeros(len(y), dtype=bool)
         grids_all, y_all = grids, y
         # the held-out rows of the hybrid stage's early stopping stay out of EM too
-        grids, y = _augment(grids[~val], y[~val], self.augment_shifts)
+        grids, y = _augment(grids[~val], y[~val], self.augment_shifts, self.augment_mirror)
         prior = self._prior(y_all, len(classes))
         t0 = time.perf_counter()
         if self.architecture_ == "mixture":
@@ -444,7 +450,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
                     val: np.ndarray) -> list[float]:
         from spnkit.learn.gradient import fit_hybrid, hybrid_objective
 
-        tr_grids, tr_y = _augment(grids[~val], y[~val], self.augment_shifts)
+        tr_grids, tr_y = _augment(grids[~val], y[~val], self.augment_shifts, self.augment_mirror)
         X_val = self._rows(grids[val], y[val]) if val.any() else None
 
         def val_score(n: Any) -> float:  # class-balanced held-out mean log P(y | x)
@@ -641,13 +647,16 @@ class DGSM(ClassifierMixin, BaseEstimator):
         return cls(**paper_params(**overrides))
 
 
-def _augment(grids: np.ndarray, y: np.ndarray, shifts: Sequence[int]):
-    """The grids plus their cyclic shifts along the angle axis (rotations)."""
+def _augment(grids: np.ndarray, y: np.ndarray, shifts: Sequence[int], mirror: bool = False):
+    """The grids plus their cyclic shifts along the angle axis (rotations) and, with
+    ``mirror``, the mirror image (angle -> -angle: bin j -> 55 - j) of all of those."""
     shifts = [int(k) % N_ANGLES for k in shifts]
-    if not shifts:
-        return grids, y
-    return (np.concatenate([grids] + [np.roll(grids, k, axis=2) for k in shifts]),
-            np.concatenate([y] * (len(shifts) + 1)))
+    grids = np.concatenate([grids] + [np.roll(grids, k, axis=2) for k in shifts])
+    copies = len(shifts) + 1
+    if mirror:
+        grids = np.concatenate([grids, grids[:, :, ::-1]])
+        copies *= 2
+    return grids, np.concatenate([y] * copies)
 
 
 def _validation_rows(n: int, fraction: float, groups: Any, seed: int,

@@ -36,6 +36,7 @@ PAPER_PARAMS: MappingProxyType = MappingProxyType({
     # parameters added after the paper: the values that keep the authors' training
     "objective": "generative",
     "augment_shifts": (),
+    "augment_mirror": False,
     "completion": "max",
 })
 

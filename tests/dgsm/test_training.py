@@ -71,6 +71,16 @@ def test_rotation_augmentation_adds_cyclic_shifts_of_the_angle_axis():
     assert np.array_equal(a[2, :, 28], g[0, :, 0]) and np.array_equal(a[5, :, 0], g[1, :, 1])
 
 
+def test_mirror_augmentation_reflects_the_angle_axis():
+    g = np.zeros((1, 21, 56), dtype=np.int64)
+    g[0, 3, 5] = 2  # one occupied cell at ring 3, angle bin 5 (-180 + 5 * 6.43 degrees)
+    a, ya = _augment(g, np.array([1.0]), (28,), mirror=True)
+    assert a.shape == (4, 21, 56) and list(ya) == [1, 1, 1, 1]
+    # rows: original, 180-degree turn, and the mirror image (angle -> -angle) of each
+    expect = [(3, 5), (3, 33), (3, 50), (3, 22)]
+    assert [tuple(np.argwhere(x == 2)[0]) for x in a] == expect
+
+
 def test_completion_methods_agree_with_their_definitions(small_model, toy_data):
     _, (Xt, _) = toy_data
     masked = Xt[:3].copy()
