@@ -13,10 +13,12 @@ masks: 14 consecutive angle bins, all rings), plus the fit time.
 Variants (``--variants``, comma separated):
 
 - ``dense``: the dense random views of the paper's structure with the defaults of
-  before the mixture architecture (hard EM + soft refinement, 180-degree augmentation);
-- ``mixKxM``: the bagged mixture with K components per member and M members;
-- ``mixKxM-noaug``: the same without the 180-degree augmentation;
-- ``mixKxM-mirror``: the same with mirror images added too (``augment_mirror=True``).
+  before the mixture architecture (hard EM + soft refinement, 180-degree augmentation,
+  no mirror images);
+- ``mixKxM``: the bagged mixture with K components per member and M members, with the
+  default augmentation (180-degree turn and mirror images);
+- ``mixKxM-nomirror``: the same without the mirror images;
+- ``mixKxM-noaug``: the same without any augmentation.
 """
 
 from __future__ import annotations
@@ -39,17 +41,17 @@ DEV_SEED = 1
 def variant_params(name: str) -> dict[str, Any]:
     """DGSM parameters of a variant name (see the module docstring)."""
     if name == "dense":
-        return {"architecture": "dense"}
-    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-mirror)?", name)
+        return {"architecture": "dense", "augment_mirror": False}
+    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror)?", name)
     if not m:
         raise SystemExit(f"unknown variant {name!r}: expected 'dense' or "
-                         "'mixKxM[-noaug|-mirror]'")
+                         "'mixKxM[-noaug|-nomirror]'")
     params: dict[str, Any] = {"architecture": "mixture", "components": int(m[1]),
                               "members": int(m[2])}
     if m[3] == "-noaug":
-        params["augment_shifts"] = ()
-    elif m[3] == "-mirror":
-        params["augment_mirror"] = True
+        params.update(augment_shifts=(), augment_mirror=False)
+    elif m[3] == "-nomirror":
+        params["augment_mirror"] = False
     return params
 
 
@@ -82,7 +84,7 @@ def table(results: dict[str, list[dict[str, float]]]) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--variants", default="dense,mix4x10,mix8x10,mix12x6,mix16x8,mix12x6-noaug")
+    p.add_argument("--variants", default="dense,mix12x6-noaug,mix12x6-nomirror,mix12x6")
     p.add_argument("--folds", type=int, default=4)
     p.add_argument("--out", default="select_dgsm.md")
     a = p.parse_args(argv)

@@ -160,6 +160,9 @@ class DGSM(ClassifierMixin, BaseEstimator):
         Also add the mirror image of every training grid (and of its shifted copies):
         the angle axis reversed, a reflection of the place about the map's x axis
         (with the 180-degree shift it gives the reflection about the y axis too).
+        Default ``True``, chosen on the development building: with the mixture
+        architecture it raised classification on every dev fold (see the report and
+        ``benchmarks/select_dgsm.py``). ``False`` is the behaviour before this option.
     completion:
         Default of :meth:`complete`: ``"max"`` (or ``"mpe"``): max-product MPE over the
         missing cells and the class jointly, as in the paper; ``"sum"`` (or
@@ -212,7 +215,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         validation_fraction: float = 0.25,
         early_stopping: str = "conditional",
         augment_shifts: Sequence[int] = (28,),
-        augment_mirror: bool = False,
+        augment_mirror: bool = True,
         verbose: bool = False,
     ) -> None:
         self.config = config
