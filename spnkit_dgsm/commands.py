@@ -56,12 +56,13 @@ def _train(args: argparse.Namespace) -> int:
     train = ds.subset(keep)
     params: dict[str, Any] = {"seed": args.seed, "verbose": True}
     if args.max_iter is not None:
-        params["max_iter"] = args.max_iter
+        params["max_iter"] = params["mixture_iter"] = args.max_iter
     model = DGSM(**params).fit(train.polar, train.label)
     model.save(args.out)
+    em = (f"{model.n_hard_iter_} hard-EM + {len(model.history_) - 1 - model.n_hard_iter_} soft-EM"
+          if model.architecture_ == "dense" else f"{len(model.history_)} soft-EM (per member)")
     print(f"trained on {len(train)} places ({', '.join(model.classes_)}); "
-          f"{model.n_hard_iter_} hard-EM + {len(model.history_) - 1 - model.n_hard_iter_} soft-EM "
-          f"iterations; saved {args.out}")
+          f"{model.architecture_} architecture, {em} iterations; saved {args.out}")
     return 0
 
 

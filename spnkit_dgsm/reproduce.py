@@ -63,7 +63,7 @@ def reproduce(
     t_data = time.perf_counter() - t0
     params: dict[str, Any] = {}
     if max_iter is not None:
-        params["max_iter"] = max_iter
+        params["max_iter"] = params["mixture_iter"] = max_iter
     opts = ProtocolOptions(
         seed=seed, quick=quick, baselines=baselines, model_params=params, progress=progress,
         gan=gan, paper_row=paper_row,
@@ -110,7 +110,8 @@ def add_command(subparsers) -> None:
     p.add_argument("--data", help="directory of real floors: ROS map YAML + places CSV per floor")
     p.add_argument("--label-map", help="JSON mapping your label strings to model classes")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-iter", type=int, default=None, help="hard-EM iterations cap")
+    p.add_argument("--max-iter", type=int, default=None, help="EM iterations cap (hard EM of the dense "
+                   "architecture, soft EM of every mixture member)")
     p.add_argument("--no-baselines", action="store_true", help="DGSM only")
     p.add_argument("--with-gan", action="store_true",
                    help="also train the DCGAN completion baseline (plugins/spnkit-dcgan, needs "
