@@ -26,6 +26,7 @@ import os
 import sys
 import time
 
+import numba
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -129,7 +130,7 @@ def dgsm_timing(n: int, repeat: int) -> list[str]:
     net = spnkit.compile(root)
     X = random_grids(n, seed=1)
     lines = [(f"DGSM-size network: {net.num_nodes} nodes, {net.weights.size} weights, "
-             f"{n} grids, {spnkit.learn._kernels.num_threads()} threads")]
+             f"{n} grids, {numba.get_num_threads()} threads")]
 
     def one(method_hard: bool) -> float:
         work = net.copy()

@@ -52,6 +52,7 @@ import numpy as np
 
 from . import _numba_config
 from .kernels.downward import mpe_kernel, mpe_kernel_serial
+from .kernels.flow import scaled_flow_kernel, scaled_flow_kernel_serial
 from .kernels.logspace import (
     backward_kernel,
     backward_kernel_serial,
@@ -1069,7 +1070,9 @@ class CompiledSPN:
         return p
 
     # ------------------------------------------------------------------ derivatives / EM
-    def _backward(self, Xf: np.ndarray, want_full: bool, want_leaf: bool):
+    def _backward(self, Xf: np.ndarray, want_full: bool, want_leaf: bool,
+                  method: str = "scaled"):
+        """(ll, counts, log derivatives, leaf responsibilities) of the derivative pass."""
         n = Xf.shape[0]
         N = self.num_nodes
         counts = np.zeros(self._weights.size, dtype=np.float64)
@@ -1079,45 +1082,96 @@ class CompiledSPN:
         for s in range(0, n, ROWS_PER_CALL):
             sl = slice(s, min(n, s + ROWS_PER_CALL))
             Xc = np.ascontiguousarray(Xf[sl])
-            LP = self._leaf_lp(Xc, False)
-            nr = Xc.shape[0]
-            T, B = self._threads_and_chunk(nr, LOG_CHUNK)
-            cnt = np.zeros((T, max(self._weights.size, 1)), dtype=np.float64)
-            fo = np.empty((nr, N) if want_full else (1, 1), dtype=np.float64)
-            ro = np.zeros((nr, resp.shape[1]), dtype=np.float64)
-            lc = np.empty(nr, dtype=np.float64)
-            kern = self._kernel(backward_kernel, backward_kernel_serial, T)
-            kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
-                            self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
-                            self._sum_pos, self._sedge, self._weights.size, want_full,
-                            self._log_ws(T, B), self._log_ws(T, B, "D"), fo, cnt, ro, lc)
-            counts += cnt.sum(axis=0)[: self._weights.size]
+            call = self._flow_call if method == "scaled" else self._log_backward_call
+            lc, cnt, fo, ro = call(Xc, want_full, resp.shape[1])
+            counts += cnt
             ll[sl] = lc
             if want_full:
                 full[sl] = fo
             resp[sl] = ro
         return ll, counts, full, resp
 
-    def log_derivatives(self, X: Any) -> np.ndarray:
+    def _flow_call(self, Xc: np.ndarray, want_full: bool, width: int):
+        """Scaled upward + backward pass; flagged rows are redone on the log path."""
+        nr, N = Xc.shape[0], self.num_nodes
+        LP = self._leaf_lp(Xc, False, scaled=True)
+        T, B = self._threads_and_chunk(nr, SCALED_CHUNK)
+        cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width)
+        flag = np.zeros(nr, dtype=np.int32)
+        ws = (self._workspace("GD", (T, self._num_rows, B), np.float64),
+              self._workspace("GP", (T, N, B) if want_full else (T, 1, 1), np.float64),
+              self._workspace("FAC64", (T, self.num_groups, B), np.float64),
+              self._workspace("PS", (T, 4, max(self._max_fanin, B)), np.float64),
+              self._workspace("Q", (T, self._dense_k, B), np.float64))
+        kern = self._kernel(scaled_flow_kernel, scaled_flow_kernel_serial, T)
+        kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin, self._bend,
+             self.child_ptr, self.child_idx, self._wlin, self._egrp, self._mrow, self._erow,
+             self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
+             self._ltab, self._ltab_max, self.node_grp, self.kind, self._sedge, want_full,
+             *self._scaled_ws(T, B), *ws, fo, cnt, ro, lc, flag)
+        counts = cnt.sum(axis=0)[: self._weights.size]
+        redo = np.flatnonzero(flag)
+        if redo.size:
+            l2, c2, f2, r2 = self._log_backward_call(np.ascontiguousarray(Xc[redo]), want_full,
+                                                     width)
+            lc[redo] = l2
+            counts += c2
+            if want_full:
+                fo[redo] = f2
+            ro[redo] = r2
+        return lc, counts, fo, ro
+
+    def _backward_outputs(self, nr: int, T: int, want_full: bool, width: int):
+        """(per-thread counts, log derivatives, leaf responsibilities, ll) of one call."""
+        cnt = np.zeros((T, max(self._weights.size, 1)), dtype=np.float64)
+        fo = np.empty((nr, self.num_nodes) if want_full else (1, 1), dtype=np.float64)
+        return cnt, fo, np.zeros((nr, width), dtype=np.float64), np.empty(nr, dtype=np.float64)
+
+    def _log_backward_call(self, Xc: np.ndarray, want_full: bool, width: int):
+        """Float64 log-space upward + backward pass of one call's rows."""
+        nr = Xc.shape[0]
+        LP = self._leaf_lp(Xc, False)
+        T, B = self._threads_and_chunk(nr, LOG_CHUNK)
+        cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width)
+        kern = self._kernel(backward_kernel, backward_kernel_serial, T)
+        kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+             self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
+             self._sum_pos, self._sedge, self._weights.size, want_full,
+             self._log_ws(T, B), self._log_ws(T, B, "D"), fo, cnt, ro, lc)
+        return lc, cnt.sum(axis=0)[: self._weights.size], fo, ro
+
+    def log_derivatives(self, X: Any, method: str = "scaled") -> np.ndarray:
         """(n, num_nodes): log(d log S / d S_node) per row, in compiled node order.
 
         ``exp(out[i, j]) * S_j(x_i)`` summed appropriately gives posterior usage; a
-        row with S(x) = 0 gives NaN.
+        row with S(x) = 0 gives NaN. ``method``: ``"scaled"`` (the backward pass of
+        :mod:`spnkit.kernels.flow`) or ``"log"`` (float64 log space).
         """
+        method = self._check_method(method)
         Xf = self.check_data(X)
-        _, _, full, _ = self._backward(Xf, True, False)
+        _, _, full, _ = self._backward(Xf, True, False, method)
         return full
 
-    def expected_counts(self, X: Any) -> tuple[np.ndarray, float]:
+    def expected_counts(self, X: Any, method: str = "scaled") -> tuple[np.ndarray, float]:
         """Soft EM statistics: ``(counts, loglik_sum)``.
 
         ``counts[k]`` = sum over rows of P(sum edge k is used | x) =
         w_k S_child dS/dS_parent / S (aligned with ``net.weights``); rows with
         probability 0 contribute nothing to the counts (and -inf to loglik_sum).
         """
-        Xf = self.check_data(X)
-        ll, counts, _, _ = self._backward(Xf, False, False)
+        counts, ll, _ = self.soft_em_statistics(X, method=method)
         return counts, float(ll.sum())
+
+    def soft_em_statistics(self, X: Any, leaves: bool = False, method: str = "scaled"):
+        """One soft E step: ``(counts, log_values, leaf_resp)`` from one backward pass.
+
+        ``counts`` as :meth:`expected_counts`; ``log_values`` per row; ``leaf_resp``
+        (``leaves=True``, else None) is (n, layout.num_generic) with P(leaf used | x).
+        """
+        method = self._check_method(method)
+        Xf = self.check_data(X)
+        ll, counts, _, resp = self._backward(Xf, False, bool(leaves), method)
+        return counts, ll, (resp if leaves else None)
 
     def mpe_counts(self, X: Any, upward: str = "sum", weighted: bool = True,
                    method: str = "scaled") -> tuple[np.ndarray, float]:

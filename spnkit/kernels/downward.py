@@ -11,46 +11,22 @@ from numba import prange
 from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
 from .logspace import log_up_chunk
 from .scaled import root_log, scaled_up_chunk
-
-
-@njit_serial
-def select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X,
-                out, leaf_of, stack, counts_row, sedge, do_counts):
-    """Walk the selected induced tree of row ``row`` (column ``b`` of the chunk)."""
-    stack[0] = root
-    top = 1
-    while top > 0:
-        top -= 1
-        m = stack[top]
-        k = kind[m]
-        if k == 2:
-            e = ptr[m] + arg[sum_pos[m], b]
-            if do_counts:
-                counts_row[sedge[e]] += 1.0
-            stack[top] = ch[e]
-            top += 1
-        elif k == 3:
-            for e in range(ptr[m], ptr[m + 1]):
-                stack[top] = ch[e]
-                top += 1
-        elif k == 0:
-            var = leaf_var[m]
-            if X[row, var] < 0.0:
-                out[row, var] = leaf_state[m]
-        else:
-            leaf_of[row, leaf_var[m]] = leaf_col[m]
+from .walk import walk_down
 
 
 @njit_serial
 def down_chunk(r0, nb, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X, out,
                leaf_of, stack, counts_row, sedge, do_counts, val, out_flag):
     """Downward selection of the rows r0..r0+nb of a chunk (skips flagged / zero rows)."""
+    no_logw = np.zeros(1)
+    no_v = np.zeros((1, 1))
     for b in range(nb):
         row = r0 + b
         if out_flag[row] != 0 or val[row] == -np.inf:
             continue
-        select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos,
-                    arg, X, out, leaf_of, stack, counts_row, sedge, do_counts)
+        walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
+                  False, no_logw, no_v, 0, row, X, out, leaf_of, stack, counts_row, sedge,
+                  do_counts)
 
 
 def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,

@@ -14,6 +14,7 @@ import numpy as np
 from numba import prange
 
 from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
+from .walk import walk_down
 
 KIND_INDICATOR = 0
 KIND_LEAF = 1
@@ -212,18 +213,6 @@ def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_c
                         )
 
 
-@njit_serial
-def _uniform(seed, row, node):
-    """Counter-based uniform in [0, 1): splitmix64 of (seed, row, node)."""
-    z = np.uint64(seed) ^ (np.uint64(row) * np.uint64(0x9E3779B97F4A7C15))
-    z = z ^ (np.uint64(node) * np.uint64(0xD1B54A32D192ED03))
-    z = z + np.uint64(0x9E3779B97F4A7C15)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    z = z ^ (z >> np.uint64(31))
-    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
 def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
                   seed, row0, WS_V, WS_stack, out, leaf_of, ll):
     """Ancestral sampling from P(missing | observed) for every row of ``X``.
@@ -241,6 +230,8 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
     nchunks = (n + B - 1) // B
     root = N - 1
     dummy = np.zeros((1, 1), dtype=np.int32)
+    dummy_counts = np.zeros(1)
+    dummy_sedge = np.zeros(1, dtype=np.int32)
     for t in prange(T):
         V = WS_V[t]
         stack = WS_stack[t]
@@ -252,46 +243,10 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
             for b in range(nb):
                 row = r0 + b
                 ll[row] = V[root, b]
-                if V[root, b] == NEG_INF:
-                    continue
-                top = 0
-                stack[0] = root
-                top = 1
-                while top > 0:
-                    top -= 1
-                    m = stack[top]
-                    k = kind[m]
-                    if k == 2:
-                        e0 = ptr[m]
-                        e1 = ptr[m + 1]
-                        u = _uniform(seed, row0 + row, m)
-                        vm = V[m, b]
-                        acc = 0.0
-                        pick = -1
-                        last = e0
-                        for e in range(e0, e1):
-                            z = logw[e] + V[ch[e], b] - vm
-                            if z != NEG_INF:
-                                last = e
-                                acc += math.exp(z)
-                                if acc > u:
-                                    pick = e
-                                    break
-                        if pick < 0:
-                            pick = last
-                        stack[top] = ch[pick]
-                        top += 1
-                    elif k == 3:
-                        for e in range(ptr[m], ptr[m + 1]):
-                            stack[top] = ch[e]
-                            top += 1
-                    elif k == 0:
-                        var = leaf_var[m]
-                        if X[row, var] < 0.0:
-                            out[row, var] = leaf_state[m]
-                    else:
-                        var = leaf_var[m]
-                        leaf_of[row, var] = leaf_col[m]
+                if V[root, b] != NEG_INF:
+                    walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col,
+                              sum_pos, dummy, True, logw, V, seed, row0 + row, X, out,
+                              leaf_of, stack, dummy_counts, dummy_sedge, False)
 
 
 log_likelihood_kernel = njit_parallel(_log_likelihood_kernel)

@@ -11,8 +11,6 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels
-
 __all__ = [
     "check_data",
     "edge_ptr",
@@ -60,8 +58,10 @@ def set_weights(net: Any, w: np.ndarray) -> None:
 
 def soft_counts(net: Any, X: np.ndarray, learn_leaves: bool):
     """(expected edge counts summed over rows, total log-likelihood, leaf stats)."""
-    if _kernels.supported(net):
-        counts, ll, resp = _kernels.expected_counts(net, X, learn_leaves and _has_leaves(net))
+    if hasattr(net, "soft_em_statistics"):
+        # the network's own backward pass (spnkit.kernels.flow): the counts of
+        # net.expected_counts, on the scaled upward pass of net.log_likelihood
+        counts, ll, resp = net.soft_em_statistics(X, learn_leaves and _has_leaves(net))
         leaf = _stats_from_resp(net, X, resp) if resp is not None else {}
         return counts, float(np.sum(ll)), leaf
     counts, ll = net.expected_counts(X)

@@ -38,7 +38,8 @@ def test_hybrid_gradient_equals_finite_differences_edge_by_edge(rng, lam, balanc
     X = X.astype(float)  # 9 rows of class 0-or-1, 3 forced to class 0: unbalanced
     ptr = np.asarray(net.sum_edge_ptr)
     grad, obj = hybrid_gradient(net, X, 0, lam, balanced)
-    assert obj == pytest.approx(_brute_objective(net, X, lam, balanced), rel=1e-9)
+    # the default (float32 scaled) path: about 1e-8 relative here, guaranteed <= 1e-6
+    assert obj == pytest.approx(_brute_objective(net, X, lam, balanced), rel=1e-7)
     theta0 = np.log(np.array(net.weights))
     eps = 1e-5
     for j in range(theta0.size):

@@ -1,0 +1,273 @@
+"""Backward pass on top of the scaled upward chunk: derivatives, flows, soft-EM counts.
+
+After :func:`spnkit.kernels.scaled.scaled_up_chunk` every node value is
+``S_n = M_n * 2**SC[g(n)]``. The backward pass computes, per node and row, the
+*scaled derivative* ``G_n = (dS/dS_n) / S * 2**SC[g(n)]`` (float64, node-major
+``Gd[n, b]``):
+
+- root: ``G = 1 / M_root``;
+- sum ``k`` (group ``g``) to child ``c`` (group ``h``): ``G_c += w_kc G_k 2**(SC[h] - SC[g])``
+  (one power-of-two factor per (group, child group, row), built with ``ldexp``);
+- product ``p`` to child ``c``: ``G_c += G_p * prod_{c' != c} M_c'`` (a product's
+  scale is the sum of its children's, so no factor).
+
+From it: the flow ``F_n = G_n M_n = P(node n is used | x)``, the expected count of
+sum edge ``(k, c)``: ``w_kc G_k 2**(SC[h] - SC[g]) M_c``, leaf responsibilities
+``F_leaf``, and ``log(d log S / d S_n) = log G_n - SC[g(n)] ln 2``. Virtual products
+(no buffer row) get their value recomputed from their children's rows.
+
+A row is flagged (``out_flag``; the caller redoes it on the float64 log-space path)
+when the upward pass flagged it, when its root is zero, or -- for derivatives,
+which need scales for every node -- when a group's scale is zero or a factor is out
+of float64 range. Flagged rows contribute nothing to counts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
+from .scaled import LN2, SCALE_ZERO, root_log, scaled_up_chunk
+
+
+@njit_serial
+def _push_product(f0, f1, erow, M, Gd, nb, gv, XW, PS):
+    """Product with factor rows erow[f0:f1] and scaled derivative ``gv``: ``Gd[r_i] += gv
+    * prod_{j != i} M[r_j]`` (vectorised over the batch for small fan-in)."""
+    k = f1 - f0
+    if k == 2:
+        ra = erow[f0]
+        rb = erow[f0 + 1]
+        for b in range(nb):
+            Gd[ra, b] += gv[b] * M[rb, b]
+            Gd[rb, b] += gv[b] * M[ra, b]
+    elif k <= 6:
+        for i in range(f0, f1):
+            for b in range(nb):
+                XW[b] = gv[b]
+            for f in range(f0, f1):
+                if f != i:
+                    rf = erow[f]
+                    for b in range(nb):
+                        XW[b] *= M[rf, b]
+            ri = erow[i]
+            for b in range(nb):
+                Gd[ri, b] += XW[b]
+    else:
+        for b in range(nb):
+            if gv[b] == 0.0:
+                continue
+            # suffix products into PS, then a running prefix product
+            suf = 1.0
+            for f in range(f1 - 1, f0 - 1, -1):
+                PS[f - f0] = suf
+                suf *= M[erow[f], b]
+            pre = gv[b]
+            for f in range(f0, f1):
+                Gd[erow[f], b] += pre * PS[f - f0]
+                pre *= M[erow[f], b]
+
+
+@njit_serial
+def _block_back(bn0, bn1, ptr, ch, wlin, egrp, mrow, erow, sedge, nb, strict, M, Gd, GP, FAC,
+                Q, SCR, cnt):
+    """Backward through sums bn0..bn1 that share one child list (child rows read once).
+
+    A virtual product child passes its derivative straight on to its factors (and,
+    when ``strict``, keeps it in ``GP`` for the log derivatives).
+    """
+    K = bn1 - bn0
+    e0 = ptr[bn0]
+    C = ptr[bn0 + 1] - e0
+    XV = SCR[1]
+    AC = SCR[2]
+    XW = SCR[3]
+    live = False
+    for k in range(K):
+        rk = mrow[bn0 + k]
+        for b in range(nb):
+            Q[k, b] = Gd[rk, b]
+            if Q[k, b] != 0.0:
+                live = True
+    if not live:
+        return
+    for j in range(C):
+        e = e0 + j
+        c = ch[e]
+        h = egrp[e]
+        rc = erow[e]
+        # XV = the child's value times its group factor; AC = sum_k w_kj G_k
+        if rc >= 0:
+            for b in range(nb):
+                XV[b] = M[rc, b] * FAC[h, b]
+        else:
+            f0 = ptr[c]
+            ra = erow[f0]
+            for b in range(nb):
+                XV[b] = M[ra, b] * FAC[h, b]
+            for f in range(f0 + 1, ptr[c + 1]):
+                ra = erow[f]
+                for b in range(nb):
+                    XV[b] *= M[ra, b]
+        for b in range(nb):
+            AC[b] = 0.0
+        for k in range(K):
+            ek = e0 + k * C + j
+            w = wlin[ek]
+            s = 0.0
+            for b in range(nb):
+                t = w * Q[k, b]
+                AC[b] += t
+                s += t * XV[b]
+            cnt[sedge[ek]] += s
+        for b in range(nb):
+            AC[b] *= FAC[h, b]
+        if rc >= 0:
+            for b in range(nb):
+                Gd[rc, b] += AC[b]
+        else:
+            if strict:
+                for b in range(nb):
+                    GP[c, b] += AC[b]
+            _push_product(ptr[c], ptr[c + 1], erow, M, Gd, nb, AC, XW, SCR[0])
+
+
+@njit_serial
+def scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow, erow,
+                      node_grp, sedge, strict, M, SC, Gd, GP, FAC, SCR, Q, cnt, flag):
+    """Scaled derivatives of the chunk's rows; adds expected edge counts to ``cnt``.
+
+    ``Gd[buffer row, b]``: scaled derivative of every stored node; ``GP[node, b]``
+    (only when ``strict``): that of virtual products. ``flag[b]`` set on entry: the
+    row is skipped (zero flow). ``strict``: also flag rows whose derivatives cannot
+    be represented (zero group scale, factor overflow). ``SCR``: float64 scratch rows
+    (4, >= max(max fan-in, nb)); ``Q``: (max block, >= nb).
+    """
+    N = ptr.shape[0] - 1
+    G = gkind.shape[0]
+    root = N - 1
+    groot = node_grp[root]
+    rr = mrow[root]
+    for r in range(Gd.shape[0]):
+        for b in range(nb):
+            Gd[r, b] = 0.0
+    if strict:
+        for n in range(N):
+            if mrow[n] < 0:
+                for b in range(nb):
+                    GP[n, b] = 0.0
+    for b in range(nb):
+        m = np.float64(M[rr, b])
+        if flag[b] == 0 and m > 0.0 and SC[groot, b] > SCALE_ZERO:
+            Gd[rr, b] = 1.0 / m
+        elif flag[b] == 0:
+            flag[b] = 1
+    if strict:
+        for g in range(G):
+            for b in range(nb):
+                if SC[g, b] <= SCALE_ZERO:
+                    flag[b] = 1
+        for b in range(nb):
+            if flag[b] != 0:
+                Gd[rr, b] = 0.0
+    for g in range(G - 1, -1, -1):
+        gk = gkind[g]
+        n0 = gstart[g]
+        n1 = gstart[g + 1]
+        if gk == 2:
+            for i in range(gin_ptr[g], gin_ptr[g + 1]):
+                h = gin[i]
+                for b in range(nb):
+                    sg = SC[g, b]
+                    sh = SC[h, b]
+                    d = sh - sg
+                    if sg <= SCALE_ZERO or sh <= SCALE_ZERO or d < -1074:
+                        FAC[h, b] = 0.0
+                    elif d > 1000:
+                        FAC[h, b] = 0.0
+                        flag[b] = 1
+                    else:
+                        FAC[h, b] = math.ldexp(1.0, d)
+            bn0 = n0
+            while bn0 < n1:
+                bn1 = bend[bn0]
+                _block_back(bn0, bn1, ptr, ch, wlin, egrp, mrow, erow, sedge, nb, strict, M,
+                            Gd, GP, FAC, Q, SCR, cnt)
+                bn0 = bn1
+        elif gk == 3:
+            for p in range(n0, n1):
+                rp = mrow[p]
+                if rp >= 0:
+                    _push_product(ptr[p], ptr[p + 1], erow, M, Gd, nb, Gd[rp], SCR[3],
+                                  SCR[0])
+
+
+@njit_serial
+def _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, GP, flag, full_out):
+    """``full_out[row, n] = log G_n - SC[g(n)] ln 2`` (= log d log S / d S_n)."""
+    N = mrow.shape[0]
+    for b in range(nb):
+        if flag[b] != 0:
+            continue
+        for n in range(N):
+            r = mrow[n]
+            gv = Gd[r, b] if r >= 0 else GP[n, b]
+            full_out[r0 + b, n] = math.log(gv) - SC[node_grp[n], b] * LN2 if gv > 0.0 \
+                else -np.inf
+
+
+def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
+                        erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
+                        node_grp, kind, sedge, want_full, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32,
+                        WS_W64, WS_WI, WS_A, WS_AI, WS_G, WS_GP, WS_F64, WS_PS, WS_Q, full_out, counts,
+                        leaf_resp, ll, out_flag):
+    """Upward + backward pass of every row (scaled path).
+
+    Writes ``ll`` (root log values), expected edge counts per thread into
+    ``counts[t]``, leaf responsibilities ``leaf_resp[row, col]`` (if its width > 0),
+    log derivatives ``full_out`` (if ``want_full``); ``out_flag`` marks rows to redo
+    on the log path (their outputs here are not meaningful).
+    """
+    n = X.shape[0]
+    T = WS_M.shape[0]
+    N = ptr.shape[0] - 1
+    nchunks = (n + B - 1) // B
+    root = N - 1
+    groot = node_grp[root]
+    dummy = np.zeros((1, 1), dtype=np.int32)
+    do_leaf = leaf_resp.shape[1] > 0
+    for t in prange(T):
+        M = WS_M[t]
+        SC = WS_SC[t]
+        Gd = WS_G[t]
+        flag = WS_WI[t, 1]
+        for ci in range(t, nchunks, T):
+            r0 = ci * B
+            nb = min(B, n - r0)
+            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
+                            egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
+                            ltab, ltab_max, False, False, True, M, SC, WS_FAC[t], WS_XT[t],
+                            WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_AI[t], dummy)
+            root_log(M, SC, mrow[root], groot, nb, r0, ll, flag, out_flag)
+            scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
+                              erow, node_grp, sedge, want_full, M, SC, Gd, WS_GP[t], WS_F64[t],
+                              WS_PS[t],
+                              WS_Q[t], counts[t], flag)
+            for b in range(nb):
+                out_flag[r0 + b] = flag[b]
+            if want_full:
+                _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, WS_GP[t], flag, full_out)
+            if do_leaf:
+                for m in range(N):
+                    if kind[m] == 1:
+                        col = leaf_col[m]
+                        rm = mrow[m]
+                        for b in range(nb):
+                            leaf_resp[r0 + b, col] = Gd[rm, b] * M[rm, b]
+
+
+scaled_flow_kernel = njit_parallel(_scaled_flow_kernel)
+scaled_flow_kernel_serial = njit_serial_copy(_scaled_flow_kernel)
