@@ -32,13 +32,14 @@ Precision (what each path guarantees; tested in ``tests/core/test_precision.py``
 
 - ``dtype="float32"`` (default): node values are stored as float32 with a per-row
   power-of-two scale (no underflow: rows that could underflow are redone in
-  float64), sum weights and accumulations are float64. Every sum or product adds
-  at most one float32 rounding (relative 6e-8) per level, so log-values are
-  within about ``depth * 6e-8`` absolute (tested: <= 1e-6 relative, i.e.
-  ``|error| <= 1e-6 max(1, |log P|)``, on random networks, a 200k-child sum and
-  depth 800). A fully missing row gives log 1 = 0 to within 1e-9 (sums of
-  normalised weights are accumulated in float64 and round to exactly 1.0 in
-  float32). Zero-probability rows give exactly -inf.
+  float64). Sums accumulate float32 products in float32 (sums of more than
+  ``kernels.scaled.ACC32_MAX_CHILDREN`` = 16 children: float32 partial sums of 16
+  added in float64) and divide by their weight sum as evaluated in the same order,
+  so a sum adds at most about ``min(C, 16) + 2`` float32 roundings (relative 6e-8
+  each) and a marginalised sum is exactly 1. Tested: ``|error| <= 1e-6 max(1,
+  |log P|)`` on random networks, dense blocks, a 200k-child sum and depth 800. A
+  fully missing row gives log 1 = 0 to within 1e-9 (exactly 0 on the tested
+  networks). Zero-probability rows give exactly -inf.
 - ``dtype="float64"``: float64 log-space arithmetic throughout (log-sum-exp per
   sum): about 1e-15 relative per level; slower.
 """
@@ -67,7 +68,7 @@ from .kernels.nodes import (
     scaled_nodes_kernel,
     scaled_nodes_kernel_serial,
 )
-from .kernels.scaled import scaled_ll_kernel, scaled_ll_kernel_serial
+from .kernels.scaled import scaled_ll_kernel, scaled_ll_kernel_serial, weight_sums
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
 from .layout import Layout
 from .structure.validity import ValidityReport, validate
@@ -413,8 +414,12 @@ class CompiledSPN:
         logw = np.zeros(E, dtype=np.float64)
         with np.errstate(divide="ignore"):
             logw[self.sum_edge_pos] = np.log(self._weights)
-        wlin = np.ones(E, dtype=np.float64)
+        # float32 weights per edge, then every sum node's weight sum as the scaled
+        # kernel evaluates it (wlin[E + node], see kernels.scaled.weight_sums)
+        wlin = np.ones(E + self.num_nodes, dtype=np.float32)
         wlin[self.sum_edge_pos] = self._weights
+        weight_sums(self.child_ptr, self.child_idx, self.kind, self._mrow, self.node_grp,
+                    self._gin_ptr, wlin)
         self.log_weights = logw
         self._wlin = wlin
 
@@ -750,7 +755,9 @@ class CompiledSPN:
                 self._workspace("W32", (T, 4, max(B, self._max_fanin)), np.float32),
                 self._workspace("W64", (T, 1, B), np.int64),
                 self._workspace("WI", (T, 3, B), np.int32),
-                self._workspace("A", (T, 2, self._dense_k, B), np.float64),
+                # block accumulators and best values (float32), wide-sum partial sums
+                self._workspace("A", (T, 2, self._dense_k, B), np.float32),
+                self._workspace("A64", (T, self._dense_k, B), np.float64),
                 self._workspace("AI", (T, self._dense_k, B), np.int32))
 
     def _log_ws(self, T: int, B: int, name: str = "V") -> np.ndarray:
@@ -846,7 +853,7 @@ class CompiledSPN:
             ws = tuple(np.zeros((T,) + (1,) * k, dtype=d) for k, d in
                        [(2, np.float32), (2, np.int64), (2, np.float32), (2, np.float64),
                         (2, np.float32), (2, np.int64), (2, np.int32), (3, np.float32),
-                        (2, np.int32)])
+                        (2, np.float64), (2, np.int32)])
             V = self._log_ws(T, B)
         arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
         stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)

@@ -33,7 +33,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, l
                leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, sedge, gkind,
                gstart, gin_ptr, gin,
                bend, egrp, mrow, erow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
-               WS_WI, WS_A, WS_AI, WS_ARG, WS_stack, out, leaf_of, val, out_flag, counts):
+               WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_stack, out, leaf_of, val, out_flag, counts):
     """Upward (max or sum) pass with argmax recording, then downward selection per row.
 
     ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
@@ -54,7 +54,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, l
                 scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch,
                                 wlin, egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos,
                                 gtab, ltab, ltab_max, maxmode, True, weighted, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t],
-                                WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_AI[t], arg)
+                                WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], arg)
                 root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, val, WS_WI[t, 1], out_flag)
             else:
                 V = WS_V[t]

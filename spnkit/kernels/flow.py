@@ -86,10 +86,13 @@ def _block_back(bn0, bn1, ptr, ch, wlin, egrp, mrow, erow, sedge, nb, strict, M,
     AC = SCR[2]
     XW = SCR[3]
     live = False
+    E = ch.shape[0]
     for k in range(K):
         rk = mrow[bn0 + k]
+        # the upward pass divides by the evaluated weight sum wlin[E + node] (~1)
+        iden = 1.0 / wlin[E + bn0 + k]
         for b in range(nb):
-            Q[k, b] = Gd[rk, b]
+            Q[k, b] = Gd[rk, b] * iden
             if Q[k, b] != 0.0:
                 live = True
     if not live:
@@ -222,7 +225,7 @@ def _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, GP, flag, full_out):
 def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
                         erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
                         node_grp, kind, sedge, want_full, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32,
-                        WS_W64, WS_WI, WS_A, WS_AI, WS_G, WS_GP, WS_F64, WS_PS, WS_Q, full_out, counts,
+                        WS_W64, WS_WI, WS_A, WS_A64, WS_AI, WS_G, WS_GP, WS_F64, WS_PS, WS_Q, full_out, counts,
                         leaf_resp, ll, out_flag):
     """Upward + backward pass of every row (scaled path).
 
@@ -250,7 +253,7 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wl
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
                             ltab, ltab_max, False, False, True, M, SC, WS_FAC[t], WS_XT[t],
-                            WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_AI[t], dummy)
+                            WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)
             root_log(M, SC, mrow[root], groot, nb, r0, ll, flag, out_flag)
             scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
                               erow, node_grp, sedge, want_full, M, SC, Gd, WS_GP[t], WS_F64[t],

@@ -33,7 +33,7 @@ def _row_log(M, SC, r, g, b):
 def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow, erow,
                          leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                          nodes, WS_M, WS_SC,
-                         WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_AI, out, out_flag):
+                         WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag):
     """``out[row, i]`` = log value of node ``nodes[i]``; ``out_flag`` marks rows to redo."""
     n = X.shape[0]
     T = WS_M.shape[0]
@@ -48,7 +48,7 @@ def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
                             ltab_max, False, False, True, M, SC, WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t], WS_WI[t],
-                            WS_A[t], WS_AI[t], dummy)
+                            WS_A[t], WS_A64[t], WS_AI[t], dummy)
             flag = WS_WI[t, 1]
             for b in range(nb):
                 bad = flag[b] != 0

@@ -13,10 +13,14 @@ Every node value is ``m[node, b] * 2**s[group(node), b]``: ``m`` is a float32 in
   exponent bits, so no exp per edge), then the group is renormalised by the power of
   two just above its per-sample maximum (exponent bits again: no log, exact).
 
-A sum edge costs one fused multiply-add over a contiguous batch row. Node values
-are stored in float32; sum weights and the accumulation of every sum are float64
-(so a sum over 200k children or a fully missing row, whose sums are exactly 1, lose
-nothing to the accumulation; see "Precision" in :mod:`spnkit.compiled`). Sums whose
+A sum edge costs one float32 fused multiply-add over a contiguous batch row. Node
+values, weights and accumulators are float32; a sum with more than
+``ACC32_MAX_CHILDREN`` children adds float32 partial sums of that many children in
+float64 (a 200k-child sum keeps ~1e-7 relative error). Every sum is divided by its
+weight sum *as the kernel evaluates it* (:func:`weight_sums`, computed once per
+weight update in the same order of adds), so a sum of children that are all exactly
+1 (a marginalised sub-network, a fully missing row) is exactly 1; see "Precision" in
+:mod:`spnkit.compiled`. Sums whose
 members share one child list (dense blocks, as the DGSM generator makes) load each
 child row once for all members. Products whose parents are all sums are never
 stored: the sums compute them on the fly from their children's rows (in cache),
@@ -35,10 +39,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import prange
 
-from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
+from .._numba_config import CACHE, njit_parallel, njit_serial, njit_serial_copy
 
 GROUP_UNIT = 0
 GROUP_LEAF = 1
@@ -50,12 +55,14 @@ SCALE_ZERO = -(1 << 60)
 #: biased float32 exponent below which a sample is flagged (2**-100)
 FLAG_EXPONENT = 27
 LN2 = math.log(2.0)
+#: sums with more children add float32 partial sums of this many children in float64
+ACC32_MAX_CHILDREN = 16
 
 
 @njit_serial
 def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp,
                     mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
-                    maxmode, rec, weighted, M, SC, FAC, XT, W32, W64, WI, A, AI, arg):
+                    maxmode, rec, weighted, M, SC, FAC, XT, W32, W64, WI, A, A64, AI, arg):
     """Upward pass of rows r0..r0+nb: fills ``M``, ``SC``, flags in ``WI[1]`` (and ``arg``).
 
     Leaf groups with ``gtab[g]`` (table leaves, e.g. ``Categorical``) read
@@ -67,6 +74,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
     AI = block argmax.
     """
     G = gkind.shape[0]
+    E = ch.shape[0]
     nv = XT.shape[0]
     gmax = W32[2]
     prow = W32[3]
@@ -179,9 +187,15 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                 K = bn1 - bn0
                 e0 = ptr[bn0]
                 C = ptr[bn0 + 1] - e0
+                # wide sums: float32 partial sums of ACC32_MAX_CHILDREN children, added in
+                # float64 (A64)
+                wide = C > ACC32_MAX_CHILDREN and not maxmode and nb > 1
                 for k in range(K):
                     for b in range(nb):
                         A0[k, b] = 0.0
+                    if wide:
+                        for b in range(nb):
+                            A64[k, b] = 0.0
                     if rec:
                         for b in range(nb):
                             A1[k, b] = -1.0
@@ -205,8 +219,9 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         prow[j] = x
                     for k in range(K):
                         wk = e0 + k * C
+                        acc = 0.0
+                        den = 0.0
                         if rec:
-                            acc = 0.0
                             best = -1.0
                             bj = 0
                             for j in range(C):
@@ -216,27 +231,36 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     acc = max(acc, t)
                                 else:
                                     acc += t
+                                    den += wlin[wk + j]
                                 cr = t if weighted else x
                                 if cr > best:
                                     best = cr
                                     bj = j
                             AI[k, 0] = bj
                         elif maxmode:
-                            acc = 0.0
                             for j in range(C):
                                 acc = max(acc, wlin[wk + j] * prow[j])
                         else:
-                            acc = 0.0
+                            # the weight sum in the same loop (same summation order)
                             for j in range(C):
                                 acc += wlin[wk + j] * prow[j]
+                                den += wlin[wk + j]
+                        if not maxmode:
+                            acc = 1.0 if acc == den else acc / den
                         A0[k, 0] = acc
                 else:
+                    # (weight_sums mirrors the order of the adds below, pairs included)
                     pair_ok = not multi and not rec and not maxmode
                     j = 0
                     while j < C:
                         e = e0 + j
                         c = ch[e]
-                        if pair_ok and j + 1 < C:
+                        if wide and j > 0 and j % ACC32_MAX_CHILDREN == 0:
+                            for k in range(K):
+                                for b in range(nb):
+                                    A64[k, b] += A0[k, b]
+                                    A0[k, b] = 0.0
+                        if pair_ok and j + 1 < C and j % 2 == 0:
                             # two children that are 2-factor products: one pass feeds
                             # two edges of every sum (half the accumulator traffic)
                             d = ch[e + 1]
@@ -257,18 +281,19 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     wb2 = wlin[e0 + (k4 + 2) * C + j + 1]
                                     wb3 = wlin[e0 + (k4 + 3) * C + j + 1]
                                     for b in range(nb):
+                                        # edge by edge, the order weight_sums mirrors
                                         x = M[a0, b] * M[a1, b]
                                         y = M[b0, b] * M[b1, b]
-                                        A0[k4, b] += wa0 * x + wb0 * y
-                                        A0[k4 + 1, b] += wa1 * x + wb1 * y
-                                        A0[k4 + 2, b] += wa2 * x + wb2 * y
-                                        A0[k4 + 3, b] += wa3 * x + wb3 * y
+                                        A0[k4, b] = A0[k4, b] + wa0 * x + wb0 * y
+                                        A0[k4 + 1, b] = A0[k4 + 1, b] + wa1 * x + wb1 * y
+                                        A0[k4 + 2, b] = A0[k4 + 2, b] + wa2 * x + wb2 * y
+                                        A0[k4 + 3, b] = A0[k4 + 3, b] + wa3 * x + wb3 * y
                                     k4 += 4
                                 for k in range(k4, K):
                                     wa0 = wlin[e0 + k * C + j]
                                     wb0 = wlin[e0 + k * C + j + 1]
                                     for b in range(nb):
-                                        A0[k, b] += wa0 * (M[a0, b] * M[a1, b]) \
+                                        A0[k, b] = A0[k, b] + wa0 * (M[a0, b] * M[a1, b]) \
                                             + wb0 * (M[b0, b] * M[b1, b])
                                 j += 2
                                 continue
@@ -399,9 +424,25 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                 for k in range(K):
                     n = bn0 + k
                     rn = mrow[n]
+                    if maxmode or nb == 1:
+                        for b in range(nb):
+                            M[rn, b] = A0[k, b]
+                    else:
+                        # divide by the weight sum as the loop above evaluates it (1 up
+                        # to rounding): a sum of children that are all exactly 1
+                        # (marginalised) is exactly 1
+                        d = wlin[E + n]
+                        r = np.float32(1.0) / d
+                        if wide:
+                            for b in range(nb):
+                                a = np.float32(A64[k, b] + A0[k, b])
+                                M[rn, b] = np.float32(1.0) if a == d else a * r
+                        else:
+                            for b in range(nb):
+                                a = A0[k, b]
+                                M[rn, b] = np.float32(1.0) if a == d else a * r
                     for b in range(nb):
-                        M[rn, b] = A0[k, b]
-                        gmax[b] = max(gmax[b], A0[k, b])
+                        gmax[b] = max(gmax[b], M[rn, b])
                     if rec:
                         sp = sum_pos[n]
                         for b in range(nb):
@@ -424,6 +465,46 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                     M[rn, b] *= ffac[b]
 
 
+@numba.njit(cache=CACHE, nogil=True)
+def _is_pair(ptr, ch, mrow, e):
+    """Edges e, e+1 go to two virtual 2-factor products (the kernel's pair step)."""
+    c = ch[e]
+    d = ch[e + 1]
+    return (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
+            and ptr[d + 1] - ptr[d] == 2)
+
+
+@numba.njit(cache=CACHE, nogil=True)
+def weight_sums(ptr, ch, kind, mrow, node_grp, gin_ptr, wlin):
+    """``wlin[E + n]`` = sum node n's weight sum as the batch loop of
+    :func:`scaled_up_chunk` evaluates it in sum mode: float32 adds in its order (pair
+    steps add both edges in turn); wide sums add float32 partial sums of
+    ACC32_MAX_CHILDREN children in float64. No fastmath: the order must not change."""
+    E = ptr[ptr.shape[0] - 1]
+    for n in range(ptr.shape[0] - 1):
+        if kind[n] != 2:
+            continue
+        g = node_grp[n]
+        pair_ok = gin_ptr[g + 1] - gin_ptr[g] == 1
+        e0 = ptr[n]
+        C = ptr[n + 1] - e0
+        wide = C > ACC32_MAX_CHILDREN
+        tot = 0.0
+        part = np.float32(0.0)
+        j = 0
+        while j < C:
+            if wide and j > 0 and j % ACC32_MAX_CHILDREN == 0:
+                tot += part
+                part = np.float32(0.0)
+            if pair_ok and j + 1 < C and j % 2 == 0 and _is_pair(ptr, ch, mrow, e0 + j):
+                part = (part + wlin[e0 + j]) + wlin[e0 + j + 1]
+                j += 2
+                continue
+            part = part + wlin[e0 + j]
+            j += 1
+        wlin[E + n] = np.float32(tot + part) if wide else part
+
+
 @njit_serial
 def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
     for b in range(nb):
@@ -439,7 +520,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
 def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow, erow,
                      leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                      maxmode, WS_M, WS_SC,
-                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_AI, out, out_flag):
+                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
     n = X.shape[0]
     T = WS_M.shape[0]
@@ -454,7 +535,7 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
                             ltab_max, maxmode, False, True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
-                            WS_WI[t], WS_A[t], WS_AI[t], dummy)
+                            WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)
             root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
 
 

@@ -86,3 +86,35 @@ def test_dtype_is_checked():
     net = sk.compile(sk.Sum([sk.Indicator(0, 0, 2), sk.Indicator(0, 1, 2)], [0.5, 0.5]))
     with pytest.raises(ValueError, match="dtype: expected one of"):
         net.log_likelihood(np.zeros((1, 1)), dtype="float16")
+
+
+def _block_net(rng, k=5):
+    """DGSM-shaped blocks: k sums per region sharing one child list of (virtual)
+    products of two regions' sums; the upper blocks have k*k = 25 children."""
+    def region_sums(children):
+        return [sk.Sum(children, rng.dirichlet(np.ones(len(children)))) for _ in range(k)]
+
+    leaf = [region_sums([sk.Indicator(v, s, 3) for s in range(3)]) for v in range(6)]
+
+    def cross(a, b):
+        return region_sums([sk.Product([x, y]) for x in a for y in b])
+
+    r01, r23, r45 = cross(leaf[0], leaf[1]), cross(leaf[2], leaf[3]), cross(leaf[4], leaf[5])
+    top = cross(cross(r01, r23), r45)
+    return sk.Sum(top, rng.dirichlet(np.ones(k)))
+
+
+@pytest.mark.parametrize("seed,k", [(s, k) for s in range(4) for k in (4, 5, 6)])
+def test_fully_missing_rows_exact_on_dense_blocks(seed, k):
+    # float32 accumulation in blocks (wide ones in float64 partial sums): the weight
+    # sums as evaluated make marginalised sums exactly 1, in batches and single rows
+    rng = np.random.default_rng(seed)
+    net = sk.compile(_block_net(rng, k))
+    X = np.full((9, 6), -1)
+    for rows in (X, X[:1]):
+        assert np.abs(net.log_likelihood(rows)).max() <= 1e-9
+    Xp = rng.integers(0, 3, (40, 6))
+    Xp[rng.random((40, 6)) < 0.5] = -1
+    truth = net.log_likelihood(Xp, dtype="float64")
+    for rows in (slice(None), slice(0, 1)):
+        _check(net.log_likelihood(Xp[rows]), truth[rows])
