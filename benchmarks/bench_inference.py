@@ -1,7 +1,7 @@
 """Inference benchmark on a DGSM-size network (not a test; prints a table).
 
     python benchmarks/bench_inference.py [--quick] [--spflow] [--startup]
-        [--before OLD_SOURCE_TREE] [--json out.json]
+        [--before OLD_SOURCE_TREE] [--json out.json] [--cpu-time]
 
 Side by side in one run: spnkit on the indicator form and on the ``Categorical``-leaf
 form of the network, a plain layered torch implementation of the same network
@@ -35,6 +35,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
@@ -46,16 +47,22 @@ import spnkit as sk
 
 
 
+#: the clock of every rate: wall time, or with ``--cpu-time`` (SPNKIT_BENCH_CPU_TIME=1)
+#: the process CPU time, which other processes sharing the core do not inflate
+#: (meaningful for single-threaded runs only)
+CLOCK = time.process_time if os.environ.get("SPNKIT_BENCH_CPU_TIME") == "1" else time.perf_counter
+
+
 def median_rate(fn, n_items: int, repeats: int, min_time: float = 0.2) -> float:
     """Median items/s over ``repeats`` runs (each run repeats fn until min_time)."""
     fn()  # warm-up
     rates = []
     for _ in range(repeats):
-        k, t0 = 0, time.perf_counter()
+        k, t0 = 0, CLOCK()
         while True:
             fn()
             k += 1
-            dt = time.perf_counter() - t0
+            dt = CLOCK() - t0
             if dt >= min_time:
                 break
         rates.append(n_items * k / dt)
@@ -111,7 +118,7 @@ def spflow_bench(quick: bool) -> dict[str, float] | str:
         from spflow.utils.cache import Cache
     except Exception as exc:  # noqa: BLE001
         return f"not available ({type(exc).__name__}: {exc})"
-    torch.set_num_threads(os.cpu_count() or 1)
+    torch.set_num_threads(numba.get_num_threads())  # the same thread count as spnkit
     rng = np.random.default_rng(0)
 
     def region(vs, top=None):
@@ -194,7 +201,7 @@ def measure_torch(reps: int) -> dict[str, float] | str:
         from torch_spn import TorchLayeredSPN
     except Exception as exc:  # noqa: BLE001
         return f"not available ({type(exc).__name__}: {exc})"
-    torch.set_num_threads(os.cpu_count() or 1)
+    torch.set_num_threads(numba.get_num_threads())  # the same thread count as spnkit
     root = build_dgsm_net()
     tnet = TorchLayeredSPN(root)
     X = random_grids(1024, seed=1)
@@ -226,7 +233,13 @@ def main() -> None:
                     help="also time kernel JIT (cold) and cached start-up in subprocesses")
     ap.add_argument("--before", help="source tree of the old code to measure side by side")
     ap.add_argument("--json", help="also write the results to this JSON file")
+    ap.add_argument("--cpu-time", action="store_true",
+                    help="rates from process CPU time (single-threaded runs on a shared core)")
     args = ap.parse_args()
+    if args.cpu_time:
+        global CLOCK
+        os.environ["SPNKIT_BENCH_CPU_TIME"] = "1"  # also for the --before subprocess
+        CLOCK = time.process_time
     reps = 3 if args.quick else 7
     cores = os.cpu_count() or 1
     res: dict[str, object] = {"cores": cores, "numba_threads": sk._numba_config.num_threads(),
@@ -265,6 +278,7 @@ def main() -> None:
     if args.startup:
         print(f"kernel JIT cold {res['jit_cold_s']:.1f} s, cached start-up "
               f"{res['startup_cached_s']:.2f} s")
+    print(f"clock: {'process CPU time' if args.cpu_time else 'wall time'}")
     print(f"cores {cores}, numba threads {res['numba_threads']}, load average before "
           f"{res['load_before']}, after {res['load_after']} (other processes share the cores)")
     print("medians; log-likelihood in samples/s (ind = indicator leaves, cat = Categorical "
