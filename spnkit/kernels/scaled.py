@@ -238,10 +238,22 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     bj = j
                             AI[k, 0] = bj
                         elif maxmode:
+                            # (a maximum is exact in float32)
+                            accm = np.float32(0.0)
                             for j in range(C):
-                                acc = max(acc, wlin[wk + j] * prow[j])
+                                accm = max(accm, wlin[wk + j] * prow[j])
+                            acc = accm
+                        elif C <= ACC32_MAX_CHILDREN:
+                            # float32 dot product; the weight sum in the same loop (the
+                            # same summation order)
+                            acc32 = np.float32(0.0)
+                            den32 = np.float32(0.0)
+                            for j in range(C):
+                                acc32 += wlin[wk + j] * prow[j]
+                                den32 += wlin[wk + j]
+                            acc = acc32
+                            den = den32
                         else:
-                            # the weight sum in the same loop (same summation order)
                             for j in range(C):
                                 acc += wlin[wk + j] * prow[j]
                                 den += wlin[wk + j]
