@@ -18,15 +18,12 @@ from .walk import walk_down
 def down_chunk(r0, nb, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X, out,
                leaf_of, stack, counts_row, sedge, do_counts, val, out_flag):
     """Downward selection of the rows r0..r0+nb of a chunk (skips flagged / zero rows)."""
-    no_logw = np.zeros(1)
-    no_v = np.zeros((1, 1))
     for b in range(nb):
         row = r0 + b
         if out_flag[row] != 0 or val[row] == -np.inf:
             continue
         walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
-                  False, no_logw, no_v, 0, row, X, out, leaf_of, stack, counts_row, sedge,
-                  do_counts)
+                  None, None, 0, row, X, out, leaf_of, stack, counts_row, sedge, do_counts)
 
 
 def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,

@@ -245,7 +245,7 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
                 ll[row] = V[root, b]
                 if V[root, b] != NEG_INF:
                     walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col,
-                              sum_pos, dummy, True, logw, V, seed, row0 + row, X, out,
+                              sum_pos, dummy, logw, V, seed, row0 + row, X, out,
                               leaf_of, stack, dummy_counts, dummy_sedge, False)
 
 

@@ -1,10 +1,11 @@
 """The one top-down walk of an induced tree (MPE, hard EM, sampling).
 
 From the root, a reached product visits all its children and a reached sum one
-child, chosen by a rule: ``draw=False`` takes the child recorded by the upward
-pass (``arg[sum_pos, b]``: argmax of ``w_c S_c`` or ``S_c``); ``draw=True`` draws
-child ``c`` with probability ``w_c S_c / S_sum`` from the log values ``V`` of a
-log-space upward pass, with a counter-based uniform keyed by (seed, row id, node).
+child, chosen by a rule: with ``V=None`` the child recorded by the upward pass
+(``arg[sum_pos, b]``: argmax of ``w_c S_c`` or ``S_c``); with ``V`` the log values of
+a log-space upward pass, child ``c`` drawn with probability ``w_c S_c / S_sum`` by a
+counter-based uniform keyed by (seed, row id, node). The rule is chosen at compile
+time (numba prunes the ``V is None`` branch), so the MPE walk carries no draw code.
 Missing indicator variables get the reached indicator's state; for other leaves
 ``leaf_of[row, var]`` receives the reached leaf's column.
 """
@@ -50,8 +51,7 @@ def _draw_child(m, b, ptr, ch, logw, V, seed, row_id):
 
 @njit_serial
 def walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
-              draw, logw, V, seed, row_id, X, out, leaf_of, stack, counts_row, sedge,
-              do_counts):
+              logw, V, seed, row_id, X, out, leaf_of, stack, counts_row, sedge, do_counts):
     """Walk the induced tree of row ``row`` (column ``b`` of the chunk); see the module."""
     stack[0] = root
     top = 1
@@ -60,10 +60,10 @@ def walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_p
         m = stack[top]
         k = kind[m]
         if k == 2:
-            if draw:
-                e = _draw_child(m, b, ptr, ch, logw, V, seed, row_id)
-            else:
+            if V is None:
                 e = ptr[m] + arg[sum_pos[m], b]
+            else:
+                e = _draw_child(m, b, ptr, ch, logw, V, seed, row_id)
             if do_counts:
                 counts_row[sedge[e]] += 1.0
             stack[top] = ch[e]
