@@ -11,34 +11,7 @@ from numba import prange
 from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
 from .logspace import log_up_chunk
 from .scaled import root_log, scaled_up_chunk
-
-
-@njit_serial
-def select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X,
-                out, leaf_of, stack, counts_row, sedge, do_counts):
-    """Walk the selected induced tree of row ``row`` (column ``b`` of the chunk)."""
-    stack[0] = root
-    top = 1
-    while top > 0:
-        top -= 1
-        m = stack[top]
-        k = kind[m]
-        if k == 2:
-            e = ptr[m] + arg[sum_pos[m], b]
-            if do_counts:
-                counts_row[sedge[e]] += 1.0
-            stack[top] = ch[e]
-            top += 1
-        elif k == 3:
-            for e in range(ptr[m], ptr[m + 1]):
-                stack[top] = ch[e]
-                top += 1
-        elif k == 0:
-            var = leaf_var[m]
-            if X[row, var] < 0.0:
-                out[row, var] = leaf_state[m]
-        else:
-            leaf_of[row, leaf_var[m]] = leaf_col[m]
+from .walk import walk_down
 
 
 @njit_serial
@@ -49,15 +22,15 @@ def down_chunk(r0, nb, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_
         row = r0 + b
         if out_flag[row] != 0 or val[row] == -np.inf:
             continue
-        select_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos,
-                    arg, X, out, leaf_of, stack, counts_row, sedge, do_counts)
+        walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
+                  None, None, 0, row, X, out, leaf_of, stack, counts_row, sedge, do_counts)
 
 
 def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,
                leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, sedge, gkind,
                gstart, gin_ptr, gin,
                bend, egrp, mrow, erow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
-               WS_WI, WS_A, WS_AI, WS_ARG, WS_stack, out, leaf_of, val, out_flag, counts):
+               WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_stack, out, leaf_of, val, out_flag, counts):
     """Upward (max or sum) pass with argmax recording, then downward selection per row.
 
     ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
@@ -78,7 +51,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, l
                 scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch,
                                 wlin, egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos,
                                 gtab, ltab, ltab_max, maxmode, True, weighted, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t],
-                                WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_AI[t], arg)
+                                WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], arg)
                 root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, val, WS_WI[t, 1], out_flag)
             else:
                 V = WS_V[t]
