@@ -3,10 +3,12 @@
 ``DGSM`` follows scikit-learn conventions (``fit``, ``predict``, ``predict_proba``,
 ``score_samples``, ``get_params``/``set_params``) and adds the generative queries of
 the paper: ``complete`` (missing cells by per-cell max-marginals, MPE or approximate
-marginal MAP) and ``generate`` (MPE grid of a
-class). The network is built from the DSL config shipped in
-``spnkit_dgsm/configs/dgsm.toml`` (or any config a user passes) and trained with hard
-EM exactly once; every query reuses that one model.
+marginal MAP) and ``generate`` (MPE grid of a class). The default network is the
+bagged mixture of :mod:`spnkit_dgsm.mixture` (per class an ensemble of mixtures of
+factorised components, soft EM); ``architecture="dense"`` builds the paper's network
+from the DSL config shipped in ``spnkit_dgsm/configs/dgsm.toml`` (or any config a user
+passes), trained with hard EM. Either is trained exactly once; every query reuses that
+one model.
 
 Grids are (N, 21, 56) integer arrays, rings first, as produced by
 :mod:`spnkit_dgsm.data`: 0 unknown, 1 empty, 2 occupied, and -1 for a *missing*
@@ -99,10 +101,9 @@ class DGSM(ClassifierMixin, BaseEstimator):
         iterations per member (each stops when its mean log-likelihood moves < 1e-3).
     config:
         ``architecture="dense"`` only. Path to a DSL config (TOML/YAML) or a config
-        dict; ``None`` uses the packaged
-        ``dgsm.toml`` (8 views; per view dense: 1 decomposition, 2 subsets, 4
-        mixtures, 14 top sums; per class over views: 4 decompositions, 4 subsets, 5
-        mixtures).
+        dict; ``None`` uses the packaged ``dgsm.toml`` (8 views; per view dense: 1
+        decomposition, 2 subsets, 4 mixtures, 14 top sums; per class over views: 4
+        decompositions, 4 subsets, 5 mixtures).
     views, view_mixtures, view_top_sums, class_decompositions, class_subsets,
     class_mixtures:
         ``architecture="dense"``: structure overrides (``None`` keeps the config's value).
@@ -119,15 +120,17 @@ class DGSM(ClassifierMixin, BaseEstimator):
         ``tol`` (authors: 0.05).
     smoothing, smoothing_decay, initial_count, accumulate_counts, upward, weighted, init:
         ``architecture="dense"``. Hard-EM options passed to
-        :meth:`spnkit.CompiledSPN.fit` (``upward="sum"``: sums upward, max downward, which the paper found best; ``weighted=False``:
-        the downward pass picks the child with the largest value, ignoring the weight,
-        which avoids every sample collapsing onto one product per class). The
+        :meth:`spnkit.CompiledSPN.fit` (``upward="sum"``: sums upward, max downward,
+        which the paper found best; ``weighted=False``: the downward pass picks the
+        child with the largest value, ignoring the weight, which avoids every sample
+        collapsing onto one product per class). The
         defaults were chosen on a separate development building (simulator seed 1),
         never on the evaluation floors; see the report.
     refine_iter:
         ``architecture="dense"``. At most this many soft-EM iterations after hard EM
-        (0 = hard EM only, as in the paper); they stop when the mean log-likelihood changes by less than 1e-6. Soft EM
-        climbs the exact likelihood from the hard-EM solution.
+        (0 = hard EM only, as in the paper); they stop when the mean log-likelihood
+        changes by less than 1e-6. Soft EM climbs the exact likelihood from the hard-EM
+        solution.
     class_prior:
         ``"train"``: the root weights are the class shares of the training set;
         ``"uniform"``: equal priors.
