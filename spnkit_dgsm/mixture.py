@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import logsumexp
 
 import spnkit
 from spnkit import Indicator, Product, Sum
@@ -81,12 +82,6 @@ def one_hot(grids: np.ndarray, n_states: int = N_STATES) -> np.ndarray:
     return (flat[..., None] == np.arange(n_states)).astype(np.float32).reshape(len(flat), -1)
 
 
-def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
-    m = np.max(a, axis=axis, keepdims=True)
-    m = np.where(np.isfinite(m), m, 0.0)
-    return np.squeeze(m, axis) + np.log(np.sum(np.exp(a - m), axis=axis))
-
-
 def missing_cells(X: np.ndarray, n_states: int = N_STATES) -> np.ndarray | None:
     """(N, cells) float32 mask of the missing cells of one-hot rows, or None if none is."""
     miss = X.reshape(len(X), -1, n_states).sum(axis=-1) == 0
@@ -123,7 +118,7 @@ def em_step(X: np.ndarray, log_weights: np.ndarray, log_theta: np.ndarray,
     """One soft-EM iteration; returns (log weights, log theta, mean log-likelihood
     before the step). ``missing``: :func:`missing_cells` of ``X``."""
     ll = component_log_likelihood(X, log_weights, log_theta).astype(np.float64)
-    tot = _logsumexp(ll, axis=1)
+    tot = logsumexp(ll, axis=1)
     resp = np.exp(ll - tot[:, None]).astype(np.float32)
     lw, lt = _m_step(X, resp, log_theta.shape[-1], smoothing, log_theta, missing)
     return lw, lt, float(tot.mean())

@@ -102,19 +102,25 @@ def test_declared_sizes_over_the_limits(model, key, value, limit):
         spnkit.load(_write(model, doc, arrays))
 
 
+def _load_capped(path, cap_mb: int):
+    """``spnkit.load(path)`` in a subprocess under an address-space cap; prints
+    ``REFUSED <message>`` when the file is refused with ModelFileError."""
+    return run_capped(f"""
+    import spnkit
+    try:
+        spnkit.load({str(path)!r})
+    except spnkit.ModelFileError as e:
+        print("REFUSED", e)
+    """, cap_mb=cap_mb)
+
+
 def test_huge_variable_file_under_memory_cap(model):
     # the issue's 1 KB file declaring and using 10**8 variables (850 MB before)
     doc, arrays = _parts(model)
     doc["num_vars"] = 10**8
     arrays["leaf_var"] = np.where(arrays["kind"] <= 1, 10**8 - 1, arrays["leaf_var"])
     _write(model, doc, arrays)
-    proc = run_capped(f"""
-    import spnkit
-    try:
-        spnkit.load({str(model)!r})
-    except spnkit.ModelFileError as e:
-        print("REFUSED", e)
-    """, cap_mb=700)
+    proc = _load_capped(model, cap_mb=700)
     assert proc.returncode == 0, proc.stderr[-1500:]
     assert proc.stdout.startswith("REFUSED") and "max_variables" in proc.stdout
 
@@ -129,13 +135,7 @@ def test_decompression_bomb_refused_under_memory_cap(model, tmp_path):
             for _ in range(760):  # 760 MB of zeros, < 1 MB on disk
                 fh.write(chunk)
     assert bomb.stat().st_size < 2 << 20
-    proc = run_capped(f"""
-    import spnkit
-    try:
-        spnkit.load({str(bomb)!r})
-    except spnkit.ModelFileError as e:
-        print("REFUSED", e)
-    """, cap_mb=600)
+    proc = _load_capped(bomb, cap_mb=600)
     assert proc.returncode == 0, proc.stderr[-1500:]
     assert "REFUSED" in proc.stdout and "would decompress to 796,917,760 bytes" in proc.stdout
     assert "bomb.spn" in proc.stdout
