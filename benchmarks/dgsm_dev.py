@@ -67,7 +67,7 @@ def fit_cached(train, params, seed, f):
     import os
 
     from spnkit_dgsm.model import _validation_rows
-    from spnkit_dgsm.structure import DGSMNetwork
+    from spnkit_dgsm.structure import set_class_prior
 
     extra_soft = int(params.pop("extra_soft_iter", 0))
     base = {k: v for k, v in params.items() if k not in HYBRID_KEYS}
@@ -90,7 +90,7 @@ def fit_cached(train, params, seed, f):
         y = np.array([model.classes_.index(c) for c in train.label], dtype=np.float64)
         h = model.network_.fit(model._rows(train.polar.astype(np.int64), y), method="soft_em",
                                max_iter=extra_soft, tol=1e-6, smoothing=0.01)
-        DGSMNetwork.set_class_prior(None, model.network_, model.class_prior_)
+        set_class_prior(model.network_, model.class_prior_)
         em_s += time.perf_counter() - t1
         model.extra_soft_ = [round(float(v), 3) for v in h]
         model.train_log_likelihood_ = model.score_samples(train.polar)
@@ -101,7 +101,7 @@ def fit_cached(train, params, seed, f):
         val = _validation_rows(len(y), model.validation_fraction, None, model.seed)
         model.hybrid_history_ = model._fit_hybrid(model.network_, train.polar.astype(np.int64),
                                                   y, val)
-        DGSMNetwork.set_class_prior(None, model.network_, model.class_prior_)
+        set_class_prior(model.network_, model.class_prior_)
         model.train_info_ = {"hybrid_s": time.perf_counter() - t1, "em_s": em_s,
                              "epochs": len(model.hybrid_history_) - 1,
                              "hist": [round(h, 3) for h in model.hybrid_history_]}
