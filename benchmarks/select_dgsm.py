@@ -19,6 +19,10 @@ Variants (``--variants``, comma separated):
   default augmentation (180-degree turn and mirror images);
 - ``mixKxM-nomirror``: the same without the mirror images;
 - ``mixKxM-noaug``: the same without any augmentation.
+- ``mixKxM-j1``: the default augmentation plus a one-bin (6.4 degree) turn either way
+  of the grid and of its 180-degree copy (``augment_shifts=(28, 1, -1, 27, 29)``).
+- ``mixKxM-subPP``: random subspaces, each member's components over PP % of the cells
+  (``mixture_subspace=PP/100``).
 """
 
 from __future__ import annotations
@@ -36,22 +40,28 @@ from spnkit_dgsm.data import default_dataset
 from spnkit_dgsm.experiment import ProtocolOptions, _dgsm_fold, floor_split
 
 DEV_SEED = 1
+#: the 180-degree turn plus one angle bin either way of the grid and of its turned copy
+JITTER_SHIFTS = (28, 1, -1, 27, 29)
 
 
 def variant_params(name: str) -> dict[str, Any]:
     """DGSM parameters of a variant name (see the module docstring)."""
     if name == "dense":
         return {"architecture": "dense", "augment_mirror": False}
-    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror)?", name)
+    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror|-j1|-sub(\d+))?", name)
     if not m:
         raise SystemExit(f"unknown variant {name!r}: expected 'dense' or "
-                         "'mixKxM[-noaug|-nomirror]'")
+                         "'mixKxM[-noaug|-nomirror|-j1|-subPP]'")
     params: dict[str, Any] = {"architecture": "mixture", "components": int(m[1]),
                               "members": int(m[2])}
     if m[3] == "-noaug":
         params.update(augment_shifts=(), augment_mirror=False)
     elif m[3] == "-nomirror":
         params["augment_mirror"] = False
+    elif m[4]:
+        params["mixture_subspace"] = int(m[4]) / 100
+    elif m[3] == "-j1":
+        params["augment_shifts"] = JITTER_SHIFTS
     return params
 
 

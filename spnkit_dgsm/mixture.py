@@ -51,6 +51,10 @@ class MixtureOptions:
     max_iter: int = 50
     #: stop a member when its mean log-likelihood per grid moves less than this
     tol: float = 1e-3
+    #: share of the cells a member's components model (drawn at random per member);
+    #: the member models its other cells by one factorised distribution (random
+    #: subspaces: 1.0 = every component over every cell)
+    subspace: float = 1.0
 
     def check(self) -> MixtureOptions:
         for name in ("members", "components", "max_iter"):
@@ -59,17 +63,23 @@ class MixtureOptions:
                 raise ValueError(f"mixture {name}: expected an integer >= 1, got {v!r}")
         if not self.smoothing > 0:
             raise ValueError(f"mixture smoothing: expected a value > 0, got {self.smoothing!r}")
+        if not 0 < self.subspace <= 1:
+            raise ValueError(f"mixture subspace: expected a share in (0, 1], got "
+                             f"{self.subspace!r}")
         return self
 
 
 @dataclass
 class MemberParams:
     """One member's parameters for one class: log component weights (K,) and log
-    per-cell state probabilities (K, n_cells, n_states)."""
+    per-cell state probabilities (K, n_cells, n_states). ``cells``: boolean (n_cells,)
+    mask of the cells the components model, or None for all; on the other cells every
+    component holds the same distribution (the member's one factorised distribution)."""
 
     log_weights: np.ndarray
     log_theta: np.ndarray
     history: list[float]
+    cells: np.ndarray | None = None
 
 
 def one_hot(grids: np.ndarray, n_states: int = N_STATES) -> np.ndarray:
@@ -124,19 +134,44 @@ def em_step(X: np.ndarray, log_weights: np.ndarray, log_theta: np.ndarray,
     return lw, lt, float(tot.mean())
 
 
+def _tie_cells(log_theta: np.ndarray, cells: np.ndarray | None,
+               shared: np.ndarray | None) -> np.ndarray:
+    """``log_theta`` with every component's distribution on the cells outside ``cells``
+    replaced by ``shared`` (n_cells, n_states)."""
+    if cells is None:
+        return log_theta
+    out = log_theta.copy()
+    out[:, ~cells] = shared[~cells]
+    return out
+
+
 def fit_member(X: np.ndarray, opts: MixtureOptions, rng: np.random.Generator,
                n_states: int = N_STATES) -> MemberParams:
-    """Soft EM of one K-component mixture from random (Dirichlet) responsibilities."""
+    """Soft EM of one K-component mixture from random (Dirichlet) responsibilities.
+
+    With ``opts.subspace < 1`` the components model a random share of the cells and
+    the other cells get one distribution shared by all components: the maximum-
+    likelihood factorised fit (one component), which is also the EM fixed point of
+    those cells' sums in the member's network (their flow is every row).
+    """
+    n_cells = X.shape[1] // n_states
+    cells = shared = None
+    if opts.subspace < 1:
+        cells = rng.random(n_cells) < opts.subspace
+        ones = np.ones((X.shape[0], 1), np.float32)
+        shared = _m_step(X, ones, n_states, opts.smoothing)[1][0]
     resp = rng.dirichlet(np.ones(opts.components), size=X.shape[0]).astype(np.float32)
     lw, lt = _m_step(X, resp, n_states, opts.smoothing)
+    lt = _tie_cells(lt, cells, shared)
     missing = missing_cells(X, n_states)
     history: list[float] = []
     for _ in range(opts.max_iter):
         lw, lt, ll = em_step(X, lw, lt, opts.smoothing, missing)
+        lt = _tie_cells(lt, cells, shared)
         history.append(ll)
         if len(history) > 1 and abs(history[-1] - history[-2]) < opts.tol:
             break
-    return MemberParams(lw, lt, history)
+    return MemberParams(lw, lt, history, cells)
 
 
 def fit_mixture_ensemble(grids: np.ndarray, y: np.ndarray, n_classes: int,
@@ -164,6 +199,34 @@ def fit_mixture_ensemble(grids: np.ndarray, y: np.ndarray, n_classes: int,
     return out
 
 
+def _components(mem: MemberParams, cells: Sequence[int], ind: list, order: list):
+    """(component products over ``cells``, their weights); nodes appended to ``order``."""
+    theta = np.exp(mem.log_theta)
+    comps = []
+    for k in range(theta.shape[0]):
+        sums = [Sum(ind[v], theta[k, v]) for v in cells]
+        comps.append(Product(sums))
+        order.extend(sums)
+        order.append(comps[-1])
+    return comps, np.exp(mem.log_weights)
+
+
+def _subspace_member(mem: MemberParams, ind: list, order: list) -> Product:
+    """A random-subspace member: (mixture of its components over its cells) times
+    the shared distribution of every other cell."""
+    inside = np.flatnonzero(mem.cells)
+    shared = [Sum(ind[v], np.exp(mem.log_theta[0, v])) for v in np.flatnonzero(~mem.cells)]
+    order.extend(shared)
+    factors = shared
+    if len(inside):
+        comps, w = _components(mem, inside, ind, order)
+        factors = [Sum(comps, [float(x) for x in w])] + shared
+        order.append(factors[0])
+    member = Product(factors)
+    order.append(member)
+    return member
+
+
 def build_mixture_network(members: Sequence[Sequence[MemberParams]], prior: np.ndarray,
                           n_cells: int = N_CELLS,
                           n_states: int = N_STATES) -> spnkit.CompiledSPN:
@@ -173,23 +236,24 @@ def build_mixture_network(members: Sequence[Sequence[MemberParams]], prior: np.n
     nodes over the same scope), so the nodes go to the compiler in topological order
     without the generic validity check and sort (``spnkit.validate`` of a small
     instance is in the tests); that halves the build time on the 200k-node network.
+    Members fitted with ``subspace < 1`` become one product each (their mixture over
+    their cells times their shared cell sums), joined with weight ``1/M``.
     """
     n_classes = len(members)
     ind = [[Indicator(v, s, n_states) for s in range(n_states)] for v in range(n_cells)]
     order: list = [leaf for cell in ind for leaf in cell]
     class_nodes = []
     for c, ens in enumerate(members):
-        comps, weights = [], []
+        children, weights = [], []
         for mem in ens:
-            theta = np.exp(mem.log_theta)
-            w = np.exp(mem.log_weights) / len(ens)
-            for k in range(theta.shape[0]):
-                sums = [Sum(ind[v], theta[k, v]) for v in range(n_cells)]
-                comps.append(Product(sums))
-                order.extend(sums)
-                order.append(comps[-1])
-                weights.append(float(w[k]))
-        mix = Sum(comps, weights, name=f"class_mixture:{c}")
+            if mem.cells is None:  # components over every cell: flat into the class sum
+                comps, w = _components(mem, range(n_cells), ind, order)
+                children += comps
+                weights += [float(x) / len(ens) for x in w]
+            else:
+                children.append(_subspace_member(mem, ind, order))
+                weights.append(1.0 / len(ens))
+        mix = Sum(children, weights, name=f"class_mixture:{c}")
         y_c = Indicator(n_cells, c, n_classes)
         class_nodes.append(Product([y_c, mix], name=f"class:{c}"))
         order.extend([mix, y_c, class_nodes[-1]])

@@ -99,6 +99,10 @@ class DGSM(ClassifierMixin, BaseEstimator):
         The ``"mixture"`` architecture: ensemble size per class, components per member,
         Dirichlet pseudo-count of every sum in the M step, and at most this many soft-EM
         iterations per member (each stops when its mean log-likelihood moves < 1e-3).
+    mixture_subspace:
+        The ``"mixture"`` architecture: share of the cells each member's components
+        model, drawn at random per member (random subspaces); the member models its
+        other cells by one factorised distribution. ``1.0``: every cell.
     config:
         ``architecture="dense"`` only. Path to a DSL config (TOML/YAML) or a config
         dict; ``None`` uses the packaged ``dgsm.toml`` (8 views; per view dense: 1
@@ -189,6 +193,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         components: int = 12,
         mixture_smoothing: float = 1.0,
         mixture_iter: int = 50,
+        mixture_subspace: float = 1.0,
         views: int | None = None,
         view_mixtures: int | None = None,
         view_top_sums: int | None = None,
@@ -227,6 +232,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         self.components = components
         self.mixture_smoothing = mixture_smoothing
         self.mixture_iter = mixture_iter
+        self.mixture_subspace = mixture_subspace
         self.views = views
         self.view_mixtures = view_mixtures
         self.view_top_sums = view_top_sums
@@ -403,7 +409,8 @@ class DGSM(ClassifierMixin, BaseEstimator):
         from .mixture import MixtureOptions, build_mixture_network, fit_mixture_ensemble
 
         opts = MixtureOptions(members=self.members, components=self.components,
-                              smoothing=self.mixture_smoothing, max_iter=self.mixture_iter)
+                              smoothing=self.mixture_smoothing, max_iter=self.mixture_iter,
+                              subspace=self.mixture_subspace)
         members = fit_mixture_ensemble(grids, y.astype(np.int64), n_classes, opts,
                                        seed=self.seed, progress=self.verbose)
         self.class_var_ = N_CELLS

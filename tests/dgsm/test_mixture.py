@@ -21,14 +21,20 @@ from spnkit_dgsm.mixture import (
 N_CELLS, N_STATES, N_CLASSES = 4, 3, 2
 
 
-def _random_members(rng, members=2, k=2):
+def _random_members(rng, members=2, k=2, subspace=False):
+    """Random parameters; ``subspace``: each member's components cover a random part of
+    the cells (the first member none of them) and share one distribution elsewhere."""
     out = []
     for _ in range(N_CLASSES):
         ens = []
-        for _ in range(members):
+        for m in range(members):
             theta = rng.dirichlet(np.ones(N_STATES), size=(k, N_CELLS))
             w = rng.dirichlet(np.ones(k))
-            ens.append(MemberParams(np.log(w), np.log(theta), []))
+            cells = None
+            if subspace:
+                cells = rng.random(N_CELLS) < 0.5 if m else np.zeros(N_CELLS, bool)
+                theta[:, ~cells] = theta[0, ~cells]
+            ens.append(MemberParams(np.log(w), np.log(theta), [], cells))
         out.append(ens)
     return out
 
@@ -46,9 +52,10 @@ def _closed_form(members, prior, x, y):
     return np.log(prior[y] * total)
 
 
-def test_network_is_valid_normalised_and_matches_the_closed_form():
+@pytest.mark.parametrize("subspace", [False, True])
+def test_network_is_valid_normalised_and_matches_the_closed_form(subspace):
     rng = np.random.default_rng(0)
-    members, prior = _random_members(rng), np.array([0.3, 0.7])
+    members, prior = _random_members(rng, members=3, subspace=subspace), np.array([0.3, 0.7])
     net = build_mixture_network(members, prior, n_cells=N_CELLS, n_states=N_STATES)
     spnkit.validate(net.to_ir())  # built without the generic check: check it here
     rows = np.array([list(x) + [y] for x in itertools.product(range(N_STATES), repeat=N_CELLS)
@@ -88,6 +95,42 @@ def test_em_step_equals_spnkit_soft_em_on_the_assembled_network():
             np.testing.assert_allclose(got, np.exp(lt[k]), rtol=1e-5)
 
 
+def test_subspace_member_em_equals_spnkit_soft_em():
+    """A random-subspace member's fit: its components' cells follow one spnkit soft-EM
+    step on the member's network; its shared cells are the factorised fit, counted by
+    hand."""
+    rng = np.random.default_rng(4)
+    grids = rng.integers(0, N_STATES, size=(40, N_CELLS))
+    y = np.arange(40) % N_CLASSES
+    opts = MixtureOptions(components=2, smoothing=0.5, max_iter=1, subspace=0.5)
+    members = [[fit_member(one_hot(grids[y == c]), opts, np.random.default_rng(c))]
+               for c in range(N_CLASSES)]
+    start = [[MemberParams(m.log_weights, m.log_theta, [], m.cells) for m in ens]
+             for ens in members]
+    net = build_mixture_network(start, np.array([0.5, 0.5]), n_cells=N_CELLS,
+                                n_states=N_STATES)
+    net.fit(np.c_[grids, y].astype(float), method="soft_em", max_iter=1, smoothing=0.5,
+            init=None)
+    root = net.to_ir()
+    for c in range(N_CLASSES):
+        mem, rows = members[c][0], grids[y == c]
+        assert mem.cells is not None and 0 < mem.cells.sum() < N_CELLS, "draw a mixed mask"
+        member = root.children[c].children[1].children[0]  # class -> mixture -> member
+        comp_sum, shared = member.children[0], member.children[1:]
+        for v, s in zip(np.flatnonzero(~mem.cells), shared):
+            counts = np.bincount(rows[:, v], minlength=N_STATES) + 0.5
+            np.testing.assert_allclose(np.exp(mem.log_theta[:, v]),
+                                       np.tile(counts / counts.sum(), (2, 1)), rtol=1e-6)
+            # spnkit's step: every row flows through a shared sum once
+            np.testing.assert_allclose(s.weights, counts / counts.sum(), rtol=1e-5)
+        X = one_hot(rows, N_STATES)
+        lw, lt, _ = em_step(X, mem.log_weights, mem.log_theta, 0.5, missing_cells(X, N_STATES))
+        np.testing.assert_allclose(comp_sum.weights, np.exp(lw), rtol=1e-5)
+        for k, comp in enumerate(comp_sum.children):
+            got = np.array([s.weights for s in comp.children])
+            np.testing.assert_allclose(got, np.exp(lt[k, mem.cells]), rtol=1e-5)
+
+
 def test_fit_member_recovers_a_known_mixture():
     rng = np.random.default_rng(2)
     theta = np.array([[[0.9, 0.05, 0.05]] * 6, [[0.05, 0.05, 0.9]] * 6])  # (2, 6, 3)
@@ -101,6 +144,7 @@ def test_fit_member_recovers_a_known_mixture():
 
 
 def test_bad_options_are_rejected():
-    for bad in ({"members": 0}, {"components": 1.5}, {"smoothing": 0.0}, {"max_iter": -1}):
+    for bad in ({"members": 0}, {"components": 1.5}, {"smoothing": 0.0}, {"max_iter": -1},
+                {"subspace": 0.0}, {"subspace": 1.5}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             MixtureOptions(**bad).check()
