@@ -36,7 +36,11 @@ Precision (what each path guarantees; tested in ``tests/core/test_precision.py``
   ``kernels.scaled.ACC32_MAX_CHILDREN`` = 16 children: float32 partial sums of 16
   added in float64) and divide by their weight sum as evaluated in the same order,
   so a sum adds at most about ``min(C, 16) + 2`` float32 roundings (relative 6e-8
-  each) and a marginalised sum is exactly 1. Tested: ``|error| <= 1e-6 max(1,
+  each) and a marginalised sum is exactly 1. A product of more than
+  ``kernels.scaled.LONG_PRODUCT`` = 8 factors is multiplied in float64 with its
+  exponent tracked in its own scale (no underflow, no fallback, however many small
+  factors: tested up to 5000); its value carries the float32 roundings of its
+  factors (a product of ``F`` factors: about ``sqrt(F) * 6e-8`` relative). Tested: ``|error| <= 1e-6 max(1,
   |log P|)`` on random networks, dense blocks, a 200k-child sum and depth 800. A
   fully missing row gives log 1 = 0 to within 1e-9 (exactly 0 on the tested
   networks). Zero-probability rows give exactly -inf.
@@ -68,7 +72,14 @@ from .kernels.nodes import (
     scaled_nodes_kernel,
     scaled_nodes_kernel_serial,
 )
-from .kernels.scaled import scaled_ll_kernel, scaled_ll_kernel_serial, weight_sums
+from .kernels.scaled import (
+    GROUP_PRODUCT,
+    GROUP_TRACKED,
+    LONG_PRODUCT,
+    scaled_ll_kernel,
+    scaled_ll_kernel_serial,
+    weight_sums,
+)
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
 from .layout import Layout
 from .structure.validity import ValidityReport, validate
@@ -144,7 +155,11 @@ def _group_layout(order: list[Node]):
             g = gid_for(("leaf", node.var), 1, ())
         elif isinstance(node, Product):
             ins = tuple(sorted(gid_of[id(c)] for c in node.children))
-            g = gid_for(("prod", ins), 3, ins)
+            if len(node.children) > LONG_PRODUCT:
+                # its own group: the product's exponent is part of the group scale
+                g = gid_for(("tracked", i), GROUP_TRACKED, ins)
+            else:
+                g = gid_for(("prod", ins), GROUP_PRODUCT, ins)
         else:
             ins = tuple(sorted({gid_of[id(c)] for c in node.children}))
             g = gid_for(("sum", node.scope_mask, ins), 2, ins)
@@ -262,10 +277,11 @@ class CompiledSPN:
         self._bend, self._dense_k = self._sum_blocks()
         self._max_fanin = int(np.diff(ptr).max()) if N else 1
         # products whose parents are all sums are computed on the fly by those sums
+        # (not tracked products: their exponent is computed in their own group)
         parent_is_prod = np.zeros(N, dtype=bool)
         prod_edges = ~edge_is_sum
         parent_is_prod[child_idx[prod_edges]] = True
-        virt = (kind == KIND_PRODUCT) & ~parent_is_prod
+        virt = (kind == KIND_PRODUCT) & ~parent_is_prod & (gkinds[node_grp] == GROUP_PRODUCT)
         if N:
             virt[N - 1] = False
         # compact rows of the scaled buffer: only stored (non-virtual) nodes get one

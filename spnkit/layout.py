@@ -33,7 +33,8 @@ class Layout:
     #: column of a non-indicator leaf in the leaf tables (-1 elsewhere)
     leaf_col: np.ndarray
     num_generic: int
-    #: scale group of every node; group kinds (0 unit, 1 leaf-variable, 2 sum, 3 product)
+    #: scale group of every node; group kinds (0 unit, 1 leaf-variable, 2 sum, 3 product,
+    #: 4 product of more than kernels.scaled.LONG_PRODUCT factors, alone in its group)
     node_grp: np.ndarray
     group_kind: np.ndarray
     group_ptr: np.ndarray

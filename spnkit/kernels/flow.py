@@ -9,7 +9,10 @@ After :func:`spnkit.kernels.scaled.scaled_up_chunk` every node value is
 - sum ``k`` (group ``g``) to child ``c`` (group ``h``): ``G_c += w_kc G_k 2**(SC[h] - SC[g])``
   (one power-of-two factor per (group, child group, row), built with ``ldexp``);
 - product ``p`` to child ``c``: ``G_c += G_p * prod_{c' != c} M_c'`` (a product's
-  scale is the sum of its children's, so no factor).
+  scale is the sum of its children's, so no factor);
+- tracked product ``p`` (group kind 4, whose scale also holds its own exponent) to
+  child ``c``: ``G_c += G_p * M_p / M_c`` (the product of the other factors, in the
+  scale of ``c``; 0 when ``M_c = 0``, where the product and so its flow are 0).
 
 From it: the flow ``F_n = G_n M_n = P(node n is used | x)``, the expected count of
 sum edge ``(k, c)``: ``w_kc G_k 2**(SC[h] - SC[g]) M_c``, leaf responsibilities
@@ -69,6 +72,19 @@ def _push_product(f0, f1, erow, M, Gd, nb, gv, XW, PS):
             for f in range(f0, f1):
                 Gd[erow[f], b] += pre * PS[f - f0]
                 pre *= M[erow[f], b]
+
+
+@njit_serial
+def _push_tracked(p, ptr, erow, mrow, M, Gd, nb, XW):
+    """Tracked product ``p``: ``Gd[r_c] += Gd[r_p] * M_p / M_c`` for every factor c."""
+    rp = mrow[p]
+    for b in range(nb):
+        XW[b] = Gd[rp, b] * M[rp, b]
+    for f in range(ptr[p], ptr[p + 1]):
+        rc = erow[f]
+        for b in range(nb):
+            m = np.float64(M[rc, b])
+            Gd[rc, b] += XW[b] / m if m > 0.0 else 0.0
 
 
 @njit_serial
@@ -206,6 +222,8 @@ def scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp
                 if rp >= 0:
                     _push_product(ptr[p], ptr[p + 1], erow, M, Gd, nb, Gd[rp], SCR[3],
                                   SCR[0])
+        elif gk == 4:
+            _push_tracked(n0, ptr, erow, mrow, M, Gd, nb, SCR[3])
 
 
 @njit_serial

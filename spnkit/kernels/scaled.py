@@ -8,6 +8,11 @@ Every node value is ``m[node, b] * 2**s[group(node), b]``: ``m`` is a float32 in
 - one group per variable for other leaves (scale = ceil(max log2 value of its leaves));
 - products with the same multiset of child groups share a group whose scale is the
   sum of the child groups' scales;
+- a product of more than ``LONG_PRODUCT`` factors is alone in its group (kind 4,
+  always stored): its factors are multiplied in float64, renormalised every
+  ``TRACK_EVERY`` factors from the exponent bits (exact, branch-free), and the
+  exponents are added to its scale, so a product of thousands of small factors (a
+  mixture component over every cell) neither underflows nor flags its row;
 - sums with the same scope and the same set of child groups share a group; each is
   computed as ``sum_c w_c m_c 2**(s_g(c) - s*)`` (the factor is exact and built from
   exponent bits, so no exp per edge), then the group is renormalised by the power of
@@ -32,7 +37,7 @@ exact zero) is flagged; the caller recomputes flagged rows with the float64
 log-space path, so results are exact to float32 rounding and zero-probability rows
 give -inf exactly.
 
-Group kinds: 0 indicator/unit, 1 leaf-variable, 2 sum, 3 product.
+Group kinds: 0 indicator/unit, 1 leaf-variable, 2 sum, 3 product, 4 tracked product.
 """
 
 from __future__ import annotations
@@ -49,6 +54,15 @@ GROUP_UNIT = 0
 GROUP_LEAF = 1
 GROUP_SUM = 2
 GROUP_PRODUCT = 3
+GROUP_TRACKED = 4
+
+#: products with more factors than this track their own exponent (group kind 4)
+LONG_PRODUCT = 8
+#: a tracked product is renormalised every this many factors: from [0.5, 1), 6 float32
+#: factors (>= 2**-149 unless 0) stay above float64's smallest normal 2**-1022
+TRACK_EVERY = 6
+_MANT64 = (1 << 52) - 1
+_HALF64 = 1022 << 52
 
 #: integer scale standing for log 0
 SCALE_ZERO = -(1 << 60)
@@ -57,6 +71,74 @@ FLAG_EXPONENT = 27
 LN2 = math.log(2.0)
 #: sums with more children add float32 partial sums of this many children in float64
 ACC32_MAX_CHILDREN = 16
+
+
+@njit_serial
+def tracked_product(n, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, PI):
+    """Product node ``n``, alone in group ``g`` (kind 4): ``M[row(n)]`` in [0.5, 1] and
+    ``SC[g]`` = the child groups' scales + the product's own exponent.
+
+    The running product is float64 (``PI``: an int64 row viewed as float64); every
+    ``TRACK_EVERY`` factors its exponent bits move into ``SC[g]`` and it is set back
+    to [0.5, 1) (exact). A zero product gets ``SCALE_ZERO`` and 0.
+    """
+    sc = SC[g]
+    for b in range(nb):
+        sc[b] = 0
+    for i in range(gin_ptr[g], gin_ptr[g + 1]):
+        h = gin[i]
+        for b in range(nb):
+            sc[b] = max(sc[b] + SC[h, b], SCALE_ZERO)
+    pf = PI.view(np.float64)
+    for b in range(nb):
+        pf[b] = 1.0
+    e = ptr[n]
+    e1 = ptr[n + 1]
+    while e < e1:
+        f1 = min(e + TRACK_EVERY, e1)
+        for f in range(e, f1):
+            rc = erow[f]
+            for b in range(nb):
+                pf[b] *= M[rc, b]
+        for b in range(nb):
+            bits = PI[b]
+            ex = (bits >> 52) & 0x7FF
+            sc[b] += ex - 1022
+            PI[b] = ((bits & _MANT64) | _HALF64) if ex != 0 else 0
+        e = f1
+    rn = mrow[n]
+    for b in range(nb):
+        if pf[b] > 0.0 and sc[b] > SCALE_ZERO:
+            M[rn, b] = pf[b]
+        else:
+            M[rn, b] = 0.0
+            sc[b] = SCALE_ZERO
+
+
+@njit_serial
+def gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, live, anyl):
+    """Product group ``g`` (nodes n0..n1) with indicator factors: ``SC[g] = SCALE_ZERO``
+    on the rows where an indicator factor of every member is 0.
+
+    Such a group (e.g. ``[Y=c] * P(x | c)`` per class) is exactly 0 there; with its
+    (large) scale it would set the scale of its parent sums and push their live
+    children below float32 range.
+    """
+    for b in range(nb):
+        anyl[b] = 0.0
+    for n in range(n0, n1):
+        for b in range(nb):
+            live[b] = 1.0
+        for e in range(ptr[n], ptr[n + 1]):
+            if egrp[e] == 0:
+                rc = erow[e]
+                for b in range(nb):
+                    live[b] *= M[rc, b]
+        for b in range(nb):
+            anyl[b] = max(anyl[b], live[b])
+    for b in range(nb):
+        if anyl[b] == 0.0:
+            SC[g, b] = SCALE_ZERO
 
 
 @njit_serial
@@ -69,7 +151,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
     ``ltab[col, state]`` (linear; ``ltab_max[col]`` for a missing value in max mode,
     else 1) instead of ``LP``; the others take ``exp(LP)`` scaled per row.
 
-    Workspace rows: W32 = (acc, best, gmax, product scratch of length >= max(nb, max fan-in)); W64[0] = s*;
+    Workspace rows: W32 = (2 scratch rows, gmax, product scratch of length >= max(nb, max fan-in));
+    W64[0] = s* of a sum group (the running product of a tracked product);
     WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
     AI = block argmax.
     """
@@ -136,6 +219,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                     SC[g, b] = si
                     for n in range(n0, n1):
                         M[mrow[n], b] = math.exp(LP[r0 + b, leaf_col[n]] - si * LN2)
+        elif gk == 4:
+            tracked_product(n0, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, sstar)
         elif gk == 3:
             for b in range(nb):
                 SC[g, b] = 0
@@ -143,6 +228,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                 h = gin[i]
                 for b in range(nb):
                     SC[g, b] = max(SC[g, b] + SC[h, b], SCALE_ZERO)
+            if gin[gin_ptr[g]] == 0:
+                gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, W32[0], W32[1])
             for n in range(n0, n1):
                 rn = mrow[n]
                 if rn >= 0:
