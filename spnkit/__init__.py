@@ -1,6 +1,6 @@
 """spnkit: fast, general Sum-Product Networks (structure DSL, numba kernels, learning)."""
 
-from .compiled import CompiledSPN, compile
+from .compiled import CheckedData, CompiledSPN, compile
 from .errors import (
     ConfigError,
     InvalidStructureError,
@@ -31,6 +31,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Bernoulli",
     "Categorical",
+    "CheckedData",
     "CompiledSPN",
     "ConfigError",
     "Gaussian",

@@ -84,7 +84,7 @@ from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_or
 from .layout import Layout
 from .structure.validity import ValidityReport, validate
 
-__all__ = ["CompiledSPN", "compile"]
+__all__ = ["CheckedData", "CompiledSPN", "compile"]
 
 KIND_INDICATOR, KIND_LEAF, KIND_SUM, KIND_PRODUCT = 0, 1, 2, 3
 VAR_UNUSED, VAR_CATEGORICAL, VAR_REAL = 0, 1, 2
@@ -96,6 +96,46 @@ ROWS_PER_CALL = 16384
 #: batch columns of a node-major chunk buffer
 SCALED_CHUNK = 64
 LOG_CHUNK = 16
+
+
+class CheckedData:
+    """Rows checked once by :meth:`CompiledSPN.prepare`: every query takes them in
+    place of ``X`` and skips its input checks (e.g. every iteration of ``fit``).
+
+    Valid for any network over the same variables (number, kinds, state counts);
+    another network checks them again. Behaves as a read-only 2-D array for ``len``,
+    ``shape``, ``np.asarray`` and indexing (which gives plain arrays, checked again
+    when queried). ``array`` is the checked float64 copy: do not modify it.
+    """
+
+    __slots__ = ("array", "input_dtype", "signature")
+
+    def __init__(self, array: np.ndarray, signature: tuple, input_dtype: np.dtype) -> None:
+        self.array = array
+        self.signature = signature
+        self.input_dtype = input_dtype
+
+    def __len__(self) -> int:
+        return int(self.array.shape[0])
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.array.shape
+
+    @property
+    def ndim(self) -> int:
+        return 2
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        return self.array[key]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        if dtype is not None and np.dtype(dtype) != self.array.dtype:
+            return self.array.astype(dtype)
+        return self.array.copy() if copy else self.array
+
+    def copy(self) -> np.ndarray:
+        return self.array.copy()
 
 
 class _LeafTable:
@@ -317,6 +357,8 @@ class CompiledSPN:
             self.var_kinds[v] = k
         for v, k in vstates.items():
             self.num_states[v] = k
+        #: what CheckedData rows must match to skip the checks
+        self._data_sig = (nv, self.var_kinds.tobytes(), self.num_states.tobytes())
         self.report = report
         self.layout = Layout(
             kind=kind, child_ptr=ptr, child_idx=child_idx, leaf_var=leaf_var,
@@ -635,12 +677,26 @@ class CompiledSPN:
             raise KeyError(f"no node named {name!r}") from None
 
     # ------------------------------------------------------------------ data checks
+    def prepare(self, X: Any, what: str = "X") -> CheckedData:
+        """Check ``X`` once for many queries: a :class:`CheckedData` every query takes
+        in place of ``X`` without checking it again (the checks of :meth:`check_data`)."""
+        if isinstance(X, CheckedData) and X.signature == self._data_sig:
+            return X
+        dt = X.input_dtype if isinstance(X, CheckedData) else np.asarray(X).dtype
+        return CheckedData(self.check_data(X, what), self._data_sig, dt)
+
     def check_data(self, X: Any, what: str = "X") -> np.ndarray:
         """Validate data and return it as a C-contiguous float64 array (a copy).
 
         Raises ``ValueError`` naming the column/row for a wrong shape, NaN in a
-        categorical column, non-integer or out-of-range states.
+        categorical column, non-integer or out-of-range states. A :class:`CheckedData`
+        prepared for a network over the same variables is returned as is (its array,
+        no copy, no checks).
         """
+        if isinstance(X, CheckedData):
+            if X.signature == self._data_sig:
+                return X.array
+            X = X.array
         try:
             A = np.asarray(X)
         except Exception as exc:  # pragma: no cover - exotic inputs
@@ -922,7 +978,10 @@ class CompiledSPN:
     def _output_dtype(self, like: Any) -> Any:
         if np.any(self.var_kinds == VAR_REAL):
             return np.float64
-        dt = np.asarray(like).dtype if like is not None else np.dtype(np.int64)
+        if isinstance(like, CheckedData):
+            dt = like.input_dtype
+        else:
+            dt = np.asarray(like).dtype if like is not None else np.dtype(np.int64)
         return dt if dt.kind in "iu" else np.float64
 
     # ------------------------------------------------------------------ queries

@@ -31,12 +31,18 @@ def num_vars(net: Any) -> int:
     return int(net.num_vars)
 
 
-def check_data(net: Any, X: Any) -> np.ndarray:
-    """Validated float64 copy of ``X`` (the network's own checks, plus: not empty)."""
+def check_data(net: Any, X: Any) -> Any:
+    """``X`` checked by the network's own checks, plus: not empty.
+
+    A network with ``prepare`` (``CompiledSPN``) returns checked rows its queries
+    take without checking again (``spnkit.CheckedData``, already checked rows pass
+    straight through); others a validated float64 copy.
+    """
     arr = np.asarray(X)
     if arr.ndim == 2 and arr.shape[0] == 0:
         raise ValueError("X: expected at least one row of training data, got 0 rows")
-    return net.check_data(arr)
+    prepare = getattr(net, "prepare", None)
+    return prepare(X) if prepare is not None else net.check_data(arr)
 
 
 def edge_ptr(net: Any) -> np.ndarray:

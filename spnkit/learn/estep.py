@@ -44,14 +44,24 @@ class LocalEStep:
     def __init__(self, X: DataSource, chunk_size: int | None = None) -> None:
         self.source = as_source(X)
         self.chunk_size = chunk_size
+        #: in-memory data: the chunks checked once, then reused every iteration
+        self._checked: tuple[Any, list[Any]] | None = None
 
-    def chunks(self):
-        return self.source.chunks(self.chunk_size)
+    def chunks(self, net: Any = None):
+        """The data's chunks; for ``net``, checked (in-memory data: once per network)."""
+        if net is None:
+            return self.source.chunks(self.chunk_size)
+        if not self.source.in_memory:
+            return (_netops.check_data(net, c) for c in self.source.chunks(self.chunk_size))
+        if self._checked is None or self._checked[0] is not net:
+            self._checked = (net, [_netops.check_data(net, c)
+                                   for c in self.source.chunks(self.chunk_size)])
+        return iter(self._checked[1])
 
     def e_step(self, net: Any, hard: bool = False, upward: str = "sum", weighted: bool = True,
                learn_leaves: bool = False) -> EMStats:
         stats = None
-        for chunk in self.chunks():
+        for chunk in self.chunks(net):
             st = e_step(net, chunk, hard=hard, upward=upward, weighted=weighted,
                         learn_leaves=learn_leaves)
             stats = st if stats is None else stats + st
@@ -61,8 +71,7 @@ class LocalEStep:
 
     def mean_loglik(self, net: Any) -> float:
         tot, n = 0.0, 0
-        for chunk in self.chunks():
-            chunk = _netops.check_data(net, chunk)
+        for chunk in self.chunks(net):
             tot += float(np.sum(net.log_likelihood(chunk)))
             n += len(chunk)
         return tot / n
