@@ -72,6 +72,7 @@ from .kernels.nodes import (
     scaled_nodes_kernel,
     scaled_nodes_kernel_serial,
 )
+from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
 from .kernels.scaled import (
     GROUP_PRODUCT,
     GROUP_TRACKED,
@@ -96,6 +97,8 @@ ROWS_PER_CALL = 16384
 #: batch columns of a node-major chunk buffer
 SCALED_CHUNK = 64
 LOG_CHUNK = 16
+# (the downward pass takes at most walk.MAX_ROWS rows per chunk)
+assert max(SCALED_CHUNK, LOG_CHUNK) <= WALK_MAX_ROWS
 
 
 class CheckedData:
@@ -928,7 +931,7 @@ class CompiledSPN:
                         (2, np.float64), (2, np.int32)])
             V = self._log_ws(T, B)
         arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
-        stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
+        reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
         kern = self._kernel(mpe_kernel, mpe_kernel_serial, T)
         kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
@@ -936,7 +939,7 @@ class CompiledSPN:
                    self._ltab_max, self._sedge, self.group_kind,
                    self.group_ptr, self._gin_ptr, self._gin, self._bend, self._egrp,
                    self._mrow, self._erow, self.node_grp, V, *ws,
-                   arg, stack, out, leaf_of, val, flag, counts)
+                   arg, reach, out, leaf_of, val, flag, counts)
         counts = counts.sum(axis=0)[: self._weights.size] if do_counts else None
         redo = np.flatnonzero(flag)
         if redo.size:
@@ -1115,13 +1118,13 @@ class CompiledSPN:
             LP = self._leaf_lp(Xc, False)
             T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
             o, lo, lc = Xc.copy(), leaf_of[sl].copy(), np.empty(Xc.shape[0])
-            stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
+            reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
             # rows are numbered globally so chunking does not change the draws
             kern = self._kernel(sample_kernel, sample_kernel_serial, T)
             kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                           self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
                           self._sum_pos, seed, s,
-                          self._log_ws(T, B), stack, o, lo, lc)
+                          self._log_ws(T, B), reach, o, lo, lc)
             out[sl], leaf_of[sl], ll[sl] = o, lo, lc
         bad = np.flatnonzero(~np.isfinite(ll))
         if bad.size:

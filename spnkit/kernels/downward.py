@@ -1,7 +1,7 @@
-"""MPE / hard-EM kernels: upward pass recording each sum's chosen child, then a
-per-row downward traversal (one child of each reached sum, all children of each
-reached product). Works with either upward path (``method`` 0 = scaled float32,
-1 = float64 log space)."""
+"""MPE / hard-EM kernels: upward pass recording each sum's chosen child, then the
+downward pass of :mod:`spnkit.kernels.walk` over the chunk's rows (one child of each
+reached sum, all children of each reached product). Works with either upward path
+(``method`` 0 = scaled float32, 1 = float64 log space)."""
 
 from __future__ import annotations
 
@@ -11,27 +11,26 @@ from numba import prange
 from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
 from .logspace import log_up_chunk
 from .scaled import root_log, scaled_up_chunk
-from .walk import walk_down
+from .walk import sweep_down
 
 
 @njit_serial
-def down_chunk(r0, nb, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X, out,
-               leaf_of, stack, counts_row, sedge, do_counts, val, out_flag):
+def down_chunk(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X, out,
+               leaf_of, R, live, counts_row, sedge, do_counts, val, out_flag):
     """Downward selection of the rows r0..r0+nb of a chunk (skips flagged / zero rows)."""
     for b in range(nb):
         row = r0 + b
-        if out_flag[row] != 0 or val[row] == -np.inf:
-            continue
-        walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
-                  None, None, 0, row, X, out, leaf_of, stack, counts_row, sedge, do_counts)
+        live[b] = 0 if (out_flag[row] != 0 or val[row] == -np.inf) else 1
+    sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, None,
+               None, 0, 0, X, out, leaf_of, R, live, counts_row, sedge, do_counts)
 
 
 def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,
                leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, sedge, gkind,
                gstart, gin_ptr, gin,
                bend, egrp, mrow, erow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
-               WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_stack, out, leaf_of, val, out_flag, counts):
-    """Upward (max or sum) pass with argmax recording, then downward selection per row.
+               WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_R, out, leaf_of, val, out_flag, counts):
+    """Upward (max or sum) pass with argmax recording, then the downward selection.
 
     ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
     ``out_flag`` is set is skipped (no completion, no counts): redo it with method 1.
@@ -43,7 +42,8 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, l
     groot = node_grp[root]
     for t in prange(T):
         arg = WS_ARG[t]
-        stack = WS_stack[t]
+        R = WS_R[t]
+        live = np.zeros(B, dtype=np.uint8)
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
@@ -60,8 +60,8 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, l
                 for b in range(nb):
                     val[r0 + b] = V[root, b]
                     out_flag[r0 + b] = 0
-            down_chunk(r0, nb, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
-                       X, out, leaf_of, stack, counts[t], sedge, do_counts, val, out_flag)
+            down_chunk(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X,
+                       out, leaf_of, R, live, counts[t], sedge, do_counts, val, out_flag)
 
 
 mpe_kernel = njit_parallel(_mpe_kernel)

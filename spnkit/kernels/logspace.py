@@ -14,7 +14,7 @@ import numpy as np
 from numba import prange
 
 from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
-from .walk import walk_down
+from .walk import sweep_down
 
 KIND_INDICATOR = 0
 KIND_LEAF = 1
@@ -214,7 +214,7 @@ def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_c
 
 
 def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
-                  seed, row0, WS_V, WS_stack, out, leaf_of, ll):
+                  seed, row0, WS_V, WS_R, out, leaf_of, ll):
     """Ancestral sampling from P(missing | observed) for every row of ``X``.
 
     Upward sum pass with the evidence, then top-down: a sum picks child c with
@@ -234,19 +234,19 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
     dummy_sedge = np.zeros(1, dtype=np.int32)
     for t in prange(T):
         V = WS_V[t]
-        stack = WS_stack[t]
+        R = WS_R[t]
+        live = np.zeros(B, dtype=np.uint8)
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
             log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
                          sum_pos, False, False, True, V, dummy)
             for b in range(nb):
-                row = r0 + b
-                ll[row] = V[root, b]
-                if V[root, b] != NEG_INF:
-                    walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col,
-                              sum_pos, dummy, logw, V, seed, row0 + row, X, out,
-                              leaf_of, stack, dummy_counts, dummy_sedge, False)
+                ll[r0 + b] = V[root, b]
+                live[b] = 1 if V[root, b] != NEG_INF else 0
+            sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, dummy,
+                       logw, V, seed, row0, X, out, leaf_of, R, live, dummy_counts,
+                       dummy_sedge, False)
 
 
 log_likelihood_kernel = njit_parallel(_log_likelihood_kernel)

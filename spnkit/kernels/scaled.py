@@ -116,6 +116,35 @@ def tracked_product(n, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, PI):
 
 
 @njit_serial
+def _track_row(xr, j, nb, best, arg):
+    """Running argmax over a block's children (by value alone): child ``j``'s row."""
+    jj = np.int32(j)
+    for b in range(nb):
+        better = xr[b] > best[b]
+        best[b] = xr[b] if better else best[b]
+        arg[b] = jj if better else arg[b]
+
+
+@njit_serial
+def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg):
+    """Running argmax: child ``j`` = M[a0] * M[a1] (and, if ``b0 >= 0``, child ``j + 1``
+    = M[b0] * M[b1]), the products the block's accumulation computes."""
+    jj = np.int32(j)
+    for b in range(nb):
+        x = M[a0, b] * M[a1, b]
+        better = x > best[b]
+        best[b] = x if better else best[b]
+        arg[b] = jj if better else arg[b]
+    if b0 >= 0:
+        jj = np.int32(j + 1)
+        for b in range(nb):
+            y = M[b0, b] * M[b1, b]
+            better = y > best[b]
+            best[b] = y if better else best[b]
+            arg[b] = jj if better else arg[b]
+
+
+@njit_serial
 def gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, live, anyl):
     """Product group ``g`` (nodes n0..n1) with indicator factors: ``SC[g] = SCALE_ZERO``
     on the rows where an indicator factor of every member is 0.
@@ -349,7 +378,11 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         A0[k, 0] = acc
                 else:
                     # (weight_sums mirrors the order of the adds below, pairs included)
-                    pair_ok = not multi and not rec and not maxmode
+                    # shared: the choice by S_c alone is one argmax per block (row 0 of
+                    # A1/AI), so the sums keep the fast accumulation paths
+                    shared = rec and not weighted
+                    per_sum = rec and weighted
+                    pair_ok = not multi and not per_sum and not maxmode
                     j = 0
                     while j < C:
                         e = e0 + j
@@ -369,6 +402,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 a1 = erow[ptr[c] + 1]
                                 b0 = erow[ptr[d]]
                                 b1 = erow[ptr[d] + 1]
+                                if shared:
+                                    _track_pair(M, a0, a1, b0, b1, j, nb, A1[0], AI[0])
                                 k4 = 0
                                 while k4 + 4 <= K:
                                     wa0 = wlin[e0 + k4 * C + j]
@@ -413,7 +448,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                             c0 = erow[f0]
                             c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
                             xr = prow
-                            if f1 - f0 == 2 and not multi and not rec and not maxmode:
+                            if f1 - f0 == 2 and not multi and not per_sum and not maxmode:
                                 fused = True
                             elif f1 - f0 == 2:
                                 if multi:
@@ -445,6 +480,11 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     h = egrp[e]
                                     for b in range(nb):
                                         prow[b] *= FAC[h, b]
+                        if shared:
+                            if fused:
+                                _track_pair(M, c0, c1, -1, -1, j, nb, A1[0], AI[0])
+                            else:
+                                _track_row(xr, j, nb, A1[0], AI[0])
                         k4 = 0
                         if fused:
                             # product of two stored rows computed inside the accumulation
@@ -473,7 +513,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 for b in range(nb):
                                     A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
                                 k4 += 1
-                        elif not rec and not maxmode:
+                        elif not per_sum and not maxmode:
                             # four sums at a time: one pass over the child row feeds 4 rows
                             while k4 + 4 <= K:
                                 w0 = wlin[e0 + k4 * C + j]
@@ -489,7 +529,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 k4 += 4
                         for k in range(k4, K):
                             w = wlin[e0 + k * C + j]
-                            if rec:
+                            if per_sum:
                                 # branch-free best-child tracking; loops with at most two
                                 # written rows (more and LLVM gives up vectorising)
                                 jj = np.int32(j)
@@ -544,8 +584,9 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         gmax[b] = max(gmax[b], M[rn, b])
                     if rec:
                         sp = sum_pos[n]
+                        ka = 0 if (nb > 1 and not weighted) else k
                         for b in range(nb):
-                            arg[sp, b] = AI[k, b]
+                            arg[sp, b] = AI[ka, b]
                 bn0 = bn1
             # renormalise by the power of two just above the group maximum (exact)
             for b in range(nb):

@@ -1,13 +1,19 @@
-"""The one top-down walk of an induced tree (MPE, hard EM, sampling).
+"""The one top-down pass over induced trees (MPE, hard EM, sampling).
 
-From the root, a reached product visits all its children and a reached sum one
-child, chosen by a rule: with ``V=None`` the child recorded by the upward pass
-(``arg[sum_pos, b]``: argmax of ``w_c S_c`` or ``S_c``); with ``V`` the log values of
-a log-space upward pass, child ``c`` drawn with probability ``w_c S_c / S_sum`` by a
-counter-based uniform keyed by (seed, row id, node). The rule is chosen at compile
-time (numba prunes the ``V is None`` branch), so the MPE walk carries no draw code.
-Missing indicator variables get the reached indicator's state; for other leaves
-``leaf_of[row, var]`` receives the reached leaf's column.
+All rows of a chunk at once: the nodes in reverse compiled order (parents before
+children) with a reached bit mask per node (bit b: row b; chunks of at most 64 rows). A reached product reaches all its
+children, a reached sum one child, chosen by a rule: with ``V=None`` the child
+recorded by the upward pass (``arg[sum_pos, b]``: argmax of ``w_c S_c`` or ``S_c``);
+with ``V`` the log values of a log-space upward pass, child ``c`` drawn with
+probability ``w_c S_c / S_sum`` by a counter-based uniform keyed by (seed, row id,
+node). The rule is chosen at compile time (numba prunes the ``V is None`` branch),
+so the MPE pass carries no draw code. Missing indicator variables get the reached
+indicator's state; for other leaves ``leaf_of[row, var]`` receives the reached
+leaf's column.
+
+Node by node, each node's data (children, the recorded choices of every row) is
+read once per chunk; a walk per row read a cache line per node and row, and was
+most of a hard-EM iteration on the DGSM network.
 """
 
 from __future__ import annotations
@@ -17,6 +23,14 @@ import math
 import numpy as np
 
 from .._numba_config import njit_serial
+
+#: rows of one downward pass (the bits of a uint64 per node)
+MAX_ROWS = 64
+#: position of the lowest set bit: ((x & -x) * _DEBRUIJN) >> 58 indexes _DEBRUIJN_POS
+_DEBRUIJN = np.uint64(0x03F79D71B4CB0A89)
+_DEBRUIJN_POS = np.zeros(64, dtype=np.int64)
+for _i in range(64):
+    _DEBRUIJN_POS[(((1 << _i) * 0x03F79D71B4CB0A89) & (2**64 - 1)) >> 58] = _i
 
 
 @njit_serial
@@ -50,31 +64,47 @@ def _draw_child(m, b, ptr, ch, logw, V, seed, row_id):
 
 
 @njit_serial
-def walk_down(b, row, root, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
-              logw, V, seed, row_id, X, out, leaf_of, stack, counts_row, sedge, do_counts):
-    """Walk the induced tree of row ``row`` (column ``b`` of the chunk); see the module."""
-    stack[0] = root
-    top = 1
-    while top > 0:
-        top -= 1
-        m = stack[top]
+def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, logw, V,
+               seed, row0, X, out, leaf_of, R, live, counts_row, sedge, do_counts):
+    """Induced trees of the rows r0..r0+nb (nb <= 64) of ``X`` whose ``live[b]`` is 1
+    (see the module). ``R``: (>= num_nodes,) uint64 scratch, bit b of ``R[node]`` = row
+    b reaches the node; draws are keyed by the row id ``row0 + r0 + b``;
+    ``do_counts`` adds 1 per row to every chosen sum edge."""
+    N = kind.shape[0]
+    one = np.uint64(1)
+    for n in range(N):
+        R[n] = 0
+    root_bits = np.uint64(0)
+    for b in range(nb):
+        if live[b] != 0:
+            root_bits |= one << np.uint64(b)
+    R[N - 1] = root_bits
+    for m in range(N - 1, -1, -1):
+        bits = R[m]
+        if bits == 0:
+            continue
         k = kind[m]
-        if k == 2:
-            if V is None:
-                e = ptr[m] + arg[sum_pos[m], b]
-            else:
-                e = _draw_child(m, b, ptr, ch, logw, V, seed, row_id)
-            if do_counts:
-                counts_row[sedge[e]] += 1.0
-            stack[top] = ch[e]
-            top += 1
-        elif k == 3:
+        if k == 3:
             for e in range(ptr[m], ptr[m + 1]):
-                stack[top] = ch[e]
-                top += 1
-        elif k == 0:
-            var = leaf_var[m]
-            if X[row, var] < 0.0:
-                out[row, var] = leaf_state[m]
-        else:
-            leaf_of[row, leaf_var[m]] = leaf_col[m]
+                R[ch[e]] |= bits
+            continue
+        e0 = ptr[m]
+        sp = sum_pos[m]
+        var = leaf_var[m]
+        while bits != 0:
+            low = bits & (~bits + one)
+            bits ^= low
+            b = _DEBRUIJN_POS[((low * _DEBRUIJN) >> np.uint64(58)) & np.uint64(63)]
+            if k == 2:
+                if V is None:
+                    e = e0 + arg[sp, b]
+                else:
+                    e = _draw_child(m, b, ptr, ch, logw, V, seed, row0 + r0 + b)
+                R[ch[e]] |= low
+                if do_counts:
+                    counts_row[sedge[e]] += 1.0
+            elif k == 0:
+                if X[r0 + b, var] < 0.0:
+                    out[r0 + b, var] = leaf_state[m]
+            else:
+                leaf_of[r0 + b, var] = leaf_col[m]

@@ -131,3 +131,53 @@ def test_mpe_fills_gaussian_with_mean_and_keeps_dtype():
     cat = sk.compile(sk.Sum([sk.Indicator(0, 0), sk.Indicator(0, 1)], [0.2, 0.8]))
     out, _ = cat.mpe(np.array([[-1]], dtype=np.int32))
     assert out.dtype == np.int32 and out[0, 0] == 1
+
+
+def _named_block_net(rng, k=4):
+    """DGSM-shaped dense blocks (k sums per region sharing one child list of virtual
+    2-factor products of two regions' sums), every sum named."""
+    count = iter(range(10**6))
+
+    def region(children):
+        return [sk.Sum(children, rng.dirichlet(np.ones(len(children))), name=f"s{next(count)}")
+                for _ in range(k)]
+
+    leaf = [region([sk.Indicator(v, s, 3) for s in range(3)]) for v in range(6)]
+
+    def cross(a, b):
+        return region([sk.Product([x, y]) for x in a for y in b])
+
+    top = cross(cross(cross(leaf[0], leaf[1]), cross(leaf[2], leaf[3])), cross(leaf[4], leaf[5]))
+    return sk.Sum(top, rng.dirichlet(np.ones(k)), name="root")
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_mpe_counts_on_dense_blocks_match_naive_walk(seed):
+    # batched blocks: the per-block argmax of the unweighted choice, the pair and fused
+    # product paths, and the downward pass over a chunk's rows at once
+    rng = np.random.default_rng(seed)
+    root = _named_block_net(rng)
+    net = sk.compile(root)
+    X = rng.integers(0, 3, (70, 6))
+    X[rng.random((70, 6)) < 0.05] = -1  # (more missing cells: more exact ties)
+    for upward in ("sum", "max"):
+        for weighted in (True, False):
+            counts, _ = net.mpe_counts(X, upward=upward, weighted=weighted)
+            ref = np.zeros_like(counts)
+            tied = np.zeros_like(counts)
+            n_tied = 0
+            for x in X:
+                _, chosen, ties = naive_sum_max_down(root, x, weighted=weighted, upward=upward,
+                                                     return_ties=True)
+                if ties:
+                    tied += net.mpe_counts(x[None], upward=upward, weighted=weighted)[0]
+                    n_tied += 1
+                    continue
+                for node, i in chosen:
+                    ref[_edge_slot(net, node.name, i)] += 1
+            assert n_tied < len(X) // 2
+            np.testing.assert_array_equal(counts - tied, ref)
+            done, _ = net.mpe(X, upward=upward)
+            if weighted:
+                want = [naive_sum_max_down(root, x, upward=upward)[0] for x in X]
+                np.testing.assert_array_equal(done, np.array(want))
