@@ -36,7 +36,11 @@ Precision (what each path guarantees; tested in ``tests/core/test_precision.py``
   ``kernels.scaled.ACC32_MAX_CHILDREN`` = 16 children: float32 partial sums of 16
   added in float64) and divide by their weight sum as evaluated in the same order,
   so a sum adds at most about ``min(C, 16) + 2`` float32 roundings (relative 6e-8
-  each) and a marginalised sum is exactly 1. Tested: ``|error| <= 1e-6 max(1,
+  each) and a marginalised sum is exactly 1. A product of more than
+  ``kernels.scaled.LONG_PRODUCT`` = 8 factors is multiplied in float64 with its
+  exponent tracked in its own scale (no underflow, no fallback, however many small
+  factors: tested up to 5000); its value carries the float32 roundings of its
+  factors (a product of ``F`` factors: about ``sqrt(F) * 6e-8`` relative). Tested: ``|error| <= 1e-6 max(1,
   |log P|)`` on random networks, dense blocks, a 200k-child sum and depth 800. A
   fully missing row gives log 1 = 0 to within 1e-9 (exactly 0 on the tested
   networks). Zero-probability rows give exactly -inf.
@@ -68,12 +72,20 @@ from .kernels.nodes import (
     scaled_nodes_kernel,
     scaled_nodes_kernel_serial,
 )
-from .kernels.scaled import scaled_ll_kernel, scaled_ll_kernel_serial, weight_sums
+from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
+from .kernels.scaled import (
+    GROUP_PRODUCT,
+    GROUP_TRACKED,
+    LONG_PRODUCT,
+    scaled_ll_kernel,
+    scaled_ll_kernel_serial,
+    weight_sums,
+)
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
 from .layout import Layout
 from .structure.validity import ValidityReport, validate
 
-__all__ = ["CompiledSPN", "compile"]
+__all__ = ["CheckedData", "CompiledSPN", "compile"]
 
 KIND_INDICATOR, KIND_LEAF, KIND_SUM, KIND_PRODUCT = 0, 1, 2, 3
 VAR_UNUSED, VAR_CATEGORICAL, VAR_REAL = 0, 1, 2
@@ -85,6 +97,48 @@ ROWS_PER_CALL = 16384
 #: batch columns of a node-major chunk buffer
 SCALED_CHUNK = 64
 LOG_CHUNK = 16
+# (the downward pass takes at most walk.MAX_ROWS rows per chunk)
+assert max(SCALED_CHUNK, LOG_CHUNK) <= WALK_MAX_ROWS
+
+
+class CheckedData:
+    """Rows checked once by :meth:`CompiledSPN.prepare`: every query takes them in
+    place of ``X`` and skips its input checks (e.g. every iteration of ``fit``).
+
+    Valid for any network over the same variables (number, kinds, state counts);
+    another network checks them again. Behaves as a read-only 2-D array for ``len``,
+    ``shape``, ``np.asarray`` and indexing (which gives plain arrays, checked again
+    when queried). ``array`` is the checked float64 copy: do not modify it.
+    """
+
+    __slots__ = ("array", "input_dtype", "signature")
+
+    def __init__(self, array: np.ndarray, signature: tuple, input_dtype: np.dtype) -> None:
+        self.array = array
+        self.signature = signature
+        self.input_dtype = input_dtype
+
+    def __len__(self) -> int:
+        return int(self.array.shape[0])
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.array.shape
+
+    @property
+    def ndim(self) -> int:
+        return 2
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        return self.array[key]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        if dtype is not None and np.dtype(dtype) != self.array.dtype:
+            return self.array.astype(dtype)
+        return self.array.copy() if copy else self.array
+
+    def copy(self) -> np.ndarray:
+        return self.array.copy()
 
 
 class _LeafTable:
@@ -144,7 +198,11 @@ def _group_layout(order: list[Node]):
             g = gid_for(("leaf", node.var), 1, ())
         elif isinstance(node, Product):
             ins = tuple(sorted(gid_of[id(c)] for c in node.children))
-            g = gid_for(("prod", ins), 3, ins)
+            if len(node.children) > LONG_PRODUCT:
+                # its own group: the product's exponent is part of the group scale
+                g = gid_for(("tracked", i), GROUP_TRACKED, ins)
+            else:
+                g = gid_for(("prod", ins), GROUP_PRODUCT, ins)
         else:
             ins = tuple(sorted({gid_of[id(c)] for c in node.children}))
             g = gid_for(("sum", node.scope_mask, ins), 2, ins)
@@ -262,10 +320,11 @@ class CompiledSPN:
         self._bend, self._dense_k = self._sum_blocks()
         self._max_fanin = int(np.diff(ptr).max()) if N else 1
         # products whose parents are all sums are computed on the fly by those sums
+        # (not tracked products: their exponent is computed in their own group)
         parent_is_prod = np.zeros(N, dtype=bool)
         prod_edges = ~edge_is_sum
         parent_is_prod[child_idx[prod_edges]] = True
-        virt = (kind == KIND_PRODUCT) & ~parent_is_prod
+        virt = (kind == KIND_PRODUCT) & ~parent_is_prod & (gkinds[node_grp] == GROUP_PRODUCT)
         if N:
             virt[N - 1] = False
         # compact rows of the scaled buffer: only stored (non-virtual) nodes get one
@@ -301,6 +360,8 @@ class CompiledSPN:
             self.var_kinds[v] = k
         for v, k in vstates.items():
             self.num_states[v] = k
+        #: what CheckedData rows must match to skip the checks
+        self._data_sig = (nv, self.var_kinds.tobytes(), self.num_states.tobytes())
         self.report = report
         self.layout = Layout(
             kind=kind, child_ptr=ptr, child_idx=child_idx, leaf_var=leaf_var,
@@ -619,12 +680,26 @@ class CompiledSPN:
             raise KeyError(f"no node named {name!r}") from None
 
     # ------------------------------------------------------------------ data checks
+    def prepare(self, X: Any, what: str = "X") -> CheckedData:
+        """Check ``X`` once for many queries: a :class:`CheckedData` every query takes
+        in place of ``X`` without checking it again (the checks of :meth:`check_data`)."""
+        if isinstance(X, CheckedData) and X.signature == self._data_sig:
+            return X
+        dt = X.input_dtype if isinstance(X, CheckedData) else np.asarray(X).dtype
+        return CheckedData(self.check_data(X, what), self._data_sig, dt)
+
     def check_data(self, X: Any, what: str = "X") -> np.ndarray:
         """Validate data and return it as a C-contiguous float64 array (a copy).
 
         Raises ``ValueError`` naming the column/row for a wrong shape, NaN in a
-        categorical column, non-integer or out-of-range states.
+        categorical column, non-integer or out-of-range states. A :class:`CheckedData`
+        prepared for a network over the same variables is returned as is (its array,
+        no copy, no checks).
         """
+        if isinstance(X, CheckedData):
+            if X.signature == self._data_sig:
+                return X.array
+            X = X.array
         try:
             A = np.asarray(X)
         except Exception as exc:  # pragma: no cover - exotic inputs
@@ -856,7 +931,7 @@ class CompiledSPN:
                         (2, np.float64), (2, np.int32)])
             V = self._log_ws(T, B)
         arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
-        stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
+        reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
         kern = self._kernel(mpe_kernel, mpe_kernel_serial, T)
         kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
@@ -864,7 +939,7 @@ class CompiledSPN:
                    self._ltab_max, self._sedge, self.group_kind,
                    self.group_ptr, self._gin_ptr, self._gin, self._bend, self._egrp,
                    self._mrow, self._erow, self.node_grp, V, *ws,
-                   arg, stack, out, leaf_of, val, flag, counts)
+                   arg, reach, out, leaf_of, val, flag, counts)
         counts = counts.sum(axis=0)[: self._weights.size] if do_counts else None
         redo = np.flatnonzero(flag)
         if redo.size:
@@ -906,7 +981,10 @@ class CompiledSPN:
     def _output_dtype(self, like: Any) -> Any:
         if np.any(self.var_kinds == VAR_REAL):
             return np.float64
-        dt = np.asarray(like).dtype if like is not None else np.dtype(np.int64)
+        if isinstance(like, CheckedData):
+            dt = like.input_dtype
+        else:
+            dt = np.asarray(like).dtype if like is not None else np.dtype(np.int64)
         return dt if dt.kind in "iu" else np.float64
 
     # ------------------------------------------------------------------ queries
@@ -1040,13 +1118,13 @@ class CompiledSPN:
             LP = self._leaf_lp(Xc, False)
             T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
             o, lo, lc = Xc.copy(), leaf_of[sl].copy(), np.empty(Xc.shape[0])
-            stack = self._workspace("STACK", (T, self.num_nodes + 1), np.int64)
+            reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
             # rows are numbered globally so chunking does not change the draws
             kern = self._kernel(sample_kernel, sample_kernel_serial, T)
             kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                           self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
                           self._sum_pos, seed, s,
-                          self._log_ws(T, B), stack, o, lo, lc)
+                          self._log_ws(T, B), reach, o, lo, lc)
             out[sl], leaf_of[sl], ll[sl] = o, lo, lc
         bad = np.flatnonzero(~np.isfinite(ll))
         if bad.size:

@@ -8,6 +8,11 @@ Every node value is ``m[node, b] * 2**s[group(node), b]``: ``m`` is a float32 in
 - one group per variable for other leaves (scale = ceil(max log2 value of its leaves));
 - products with the same multiset of child groups share a group whose scale is the
   sum of the child groups' scales;
+- a product of more than ``LONG_PRODUCT`` factors is alone in its group (kind 4,
+  always stored): its factors are multiplied in float64, renormalised every
+  ``TRACK_EVERY`` factors from the exponent bits (exact, branch-free), and the
+  exponents are added to its scale, so a product of thousands of small factors (a
+  mixture component over every cell) neither underflows nor flags its row;
 - sums with the same scope and the same set of child groups share a group; each is
   computed as ``sum_c w_c m_c 2**(s_g(c) - s*)`` (the factor is exact and built from
   exponent bits, so no exp per edge), then the group is renormalised by the power of
@@ -32,7 +37,7 @@ exact zero) is flagged; the caller recomputes flagged rows with the float64
 log-space path, so results are exact to float32 rounding and zero-probability rows
 give -inf exactly.
 
-Group kinds: 0 indicator/unit, 1 leaf-variable, 2 sum, 3 product.
+Group kinds: 0 indicator/unit, 1 leaf-variable, 2 sum, 3 product, 4 tracked product.
 """
 
 from __future__ import annotations
@@ -49,6 +54,15 @@ GROUP_UNIT = 0
 GROUP_LEAF = 1
 GROUP_SUM = 2
 GROUP_PRODUCT = 3
+GROUP_TRACKED = 4
+
+#: products with more factors than this track their own exponent (group kind 4)
+LONG_PRODUCT = 8
+#: a tracked product is renormalised every this many factors: from [0.5, 1), 6 float32
+#: factors (>= 2**-149 unless 0) stay above float64's smallest normal 2**-1022
+TRACK_EVERY = 6
+_MANT64 = (1 << 52) - 1
+_HALF64 = 1022 << 52
 
 #: integer scale standing for log 0
 SCALE_ZERO = -(1 << 60)
@@ -57,6 +71,103 @@ FLAG_EXPONENT = 27
 LN2 = math.log(2.0)
 #: sums with more children add float32 partial sums of this many children in float64
 ACC32_MAX_CHILDREN = 16
+
+
+@njit_serial
+def tracked_product(n, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, PI):
+    """Product node ``n``, alone in group ``g`` (kind 4): ``M[row(n)]`` in [0.5, 1] and
+    ``SC[g]`` = the child groups' scales + the product's own exponent.
+
+    The running product is float64 (``PI``: an int64 row viewed as float64); every
+    ``TRACK_EVERY`` factors its exponent bits move into ``SC[g]`` and it is set back
+    to [0.5, 1) (exact). A zero product gets ``SCALE_ZERO`` and 0.
+    """
+    sc = SC[g]
+    for b in range(nb):
+        sc[b] = 0
+    for i in range(gin_ptr[g], gin_ptr[g + 1]):
+        h = gin[i]
+        for b in range(nb):
+            sc[b] = max(sc[b] + SC[h, b], SCALE_ZERO)
+    pf = PI.view(np.float64)
+    for b in range(nb):
+        pf[b] = 1.0
+    e = ptr[n]
+    e1 = ptr[n + 1]
+    while e < e1:
+        f1 = min(e + TRACK_EVERY, e1)
+        for f in range(e, f1):
+            rc = erow[f]
+            for b in range(nb):
+                pf[b] *= M[rc, b]
+        for b in range(nb):
+            bits = PI[b]
+            ex = (bits >> 52) & 0x7FF
+            sc[b] += ex - 1022
+            PI[b] = ((bits & _MANT64) | _HALF64) if ex != 0 else 0
+        e = f1
+    rn = mrow[n]
+    for b in range(nb):
+        if pf[b] > 0.0 and sc[b] > SCALE_ZERO:
+            M[rn, b] = pf[b]
+        else:
+            M[rn, b] = 0.0
+            sc[b] = SCALE_ZERO
+
+
+@njit_serial
+def _track_row(xr, j, nb, best, arg):
+    """Running argmax over a block's children (by value alone): child ``j``'s row."""
+    jj = np.int32(j)
+    for b in range(nb):
+        better = xr[b] > best[b]
+        best[b] = xr[b] if better else best[b]
+        arg[b] = jj if better else arg[b]
+
+
+@njit_serial
+def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg):
+    """Running argmax: child ``j`` = M[a0] * M[a1] (and, if ``b0 >= 0``, child ``j + 1``
+    = M[b0] * M[b1]), the products the block's accumulation computes."""
+    jj = np.int32(j)
+    for b in range(nb):
+        x = M[a0, b] * M[a1, b]
+        better = x > best[b]
+        best[b] = x if better else best[b]
+        arg[b] = jj if better else arg[b]
+    if b0 >= 0:
+        jj = np.int32(j + 1)
+        for b in range(nb):
+            y = M[b0, b] * M[b1, b]
+            better = y > best[b]
+            best[b] = y if better else best[b]
+            arg[b] = jj if better else arg[b]
+
+
+@njit_serial
+def gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, live, anyl):
+    """Product group ``g`` (nodes n0..n1) with indicator factors: ``SC[g] = SCALE_ZERO``
+    on the rows where an indicator factor of every member is 0.
+
+    Such a group (e.g. ``[Y=c] * P(x | c)`` per class) is exactly 0 there; with its
+    (large) scale it would set the scale of its parent sums and push their live
+    children below float32 range.
+    """
+    for b in range(nb):
+        anyl[b] = 0.0
+    for n in range(n0, n1):
+        for b in range(nb):
+            live[b] = 1.0
+        for e in range(ptr[n], ptr[n + 1]):
+            if egrp[e] == 0:
+                rc = erow[e]
+                for b in range(nb):
+                    live[b] *= M[rc, b]
+        for b in range(nb):
+            anyl[b] = max(anyl[b], live[b])
+    for b in range(nb):
+        if anyl[b] == 0.0:
+            SC[g, b] = SCALE_ZERO
 
 
 @njit_serial
@@ -69,7 +180,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
     ``ltab[col, state]`` (linear; ``ltab_max[col]`` for a missing value in max mode,
     else 1) instead of ``LP``; the others take ``exp(LP)`` scaled per row.
 
-    Workspace rows: W32 = (acc, best, gmax, product scratch of length >= max(nb, max fan-in)); W64[0] = s*;
+    Workspace rows: W32 = (2 scratch rows, gmax, product scratch of length >= max(nb, max fan-in));
+    W64[0] = s* of a sum group (the running product of a tracked product);
     WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
     AI = block argmax.
     """
@@ -136,6 +248,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                     SC[g, b] = si
                     for n in range(n0, n1):
                         M[mrow[n], b] = math.exp(LP[r0 + b, leaf_col[n]] - si * LN2)
+        elif gk == 4:
+            tracked_product(n0, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, sstar)
         elif gk == 3:
             for b in range(nb):
                 SC[g, b] = 0
@@ -143,6 +257,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                 h = gin[i]
                 for b in range(nb):
                     SC[g, b] = max(SC[g, b] + SC[h, b], SCALE_ZERO)
+            if gin[gin_ptr[g]] == 0:
+                gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, W32[0], W32[1])
             for n in range(n0, n1):
                 rn = mrow[n]
                 if rn >= 0:
@@ -262,7 +378,11 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         A0[k, 0] = acc
                 else:
                     # (weight_sums mirrors the order of the adds below, pairs included)
-                    pair_ok = not multi and not rec and not maxmode
+                    # shared: the choice by S_c alone is one argmax per block (row 0 of
+                    # A1/AI), so the sums keep the fast accumulation paths
+                    shared = rec and not weighted
+                    per_sum = rec and weighted
+                    pair_ok = not multi and not per_sum and not maxmode
                     j = 0
                     while j < C:
                         e = e0 + j
@@ -282,6 +402,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 a1 = erow[ptr[c] + 1]
                                 b0 = erow[ptr[d]]
                                 b1 = erow[ptr[d] + 1]
+                                if shared:
+                                    _track_pair(M, a0, a1, b0, b1, j, nb, A1[0], AI[0])
                                 k4 = 0
                                 while k4 + 4 <= K:
                                     wa0 = wlin[e0 + k4 * C + j]
@@ -326,7 +448,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                             c0 = erow[f0]
                             c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
                             xr = prow
-                            if f1 - f0 == 2 and not multi and not rec and not maxmode:
+                            if f1 - f0 == 2 and not multi and not per_sum and not maxmode:
                                 fused = True
                             elif f1 - f0 == 2:
                                 if multi:
@@ -358,6 +480,11 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                     h = egrp[e]
                                     for b in range(nb):
                                         prow[b] *= FAC[h, b]
+                        if shared:
+                            if fused:
+                                _track_pair(M, c0, c1, -1, -1, j, nb, A1[0], AI[0])
+                            else:
+                                _track_row(xr, j, nb, A1[0], AI[0])
                         k4 = 0
                         if fused:
                             # product of two stored rows computed inside the accumulation
@@ -386,7 +513,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 for b in range(nb):
                                     A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
                                 k4 += 1
-                        elif not rec and not maxmode:
+                        elif not per_sum and not maxmode:
                             # four sums at a time: one pass over the child row feeds 4 rows
                             while k4 + 4 <= K:
                                 w0 = wlin[e0 + k4 * C + j]
@@ -402,7 +529,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                                 k4 += 4
                         for k in range(k4, K):
                             w = wlin[e0 + k * C + j]
-                            if rec:
+                            if per_sum:
                                 # branch-free best-child tracking; loops with at most two
                                 # written rows (more and LLVM gives up vectorising)
                                 jj = np.int32(j)
@@ -457,8 +584,9 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         gmax[b] = max(gmax[b], M[rn, b])
                     if rec:
                         sp = sum_pos[n]
+                        ka = 0 if (nb > 1 and not weighted) else k
                         for b in range(nb):
-                            arg[sp, b] = AI[k, b]
+                            arg[sp, b] = AI[ka, b]
                 bn0 = bn1
             # renormalise by the power of two just above the group maximum (exact)
             for b in range(nb):
