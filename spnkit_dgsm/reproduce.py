@@ -42,13 +42,17 @@ def reproduce(
     progress: bool = True,
     gan: bool = False,
     turned: bool = True,
-    paper_row: bool = True,
+    paper_row: bool | None = None,
 ) -> dict[str, Any]:
     """Run the protocol and write the report; returns the summary dict.
 
     ``turned``: also the "turned frames" table (simulated data only: the same building
-    with turned floor frames); ``paper_row``: also DGSM.paper() on every fold.
+    with turned floor frames); ``paper_row``: also DGSM.paper() on every fold (None:
+    yes, except with ``quick``, a smoke test whose time the paper's hard EM would
+    double).
     """
+    if paper_row is None:
+        paper_row = not quick
     from .data import default_dataset
     from .experiment import ProtocolOptions, run_protocol, run_turned_frames
     from .report import write_report
@@ -119,8 +123,12 @@ def add_command(subparsers) -> None:
     p.add_argument("--cache-dir", help="where the simulated data set is cached")
     p.add_argument("--no-turned", action="store_true",
                    help="skip the turned-frames robustness table (simulated data only)")
-    p.add_argument("--no-paper-row", action="store_true",
-                   help="skip the DGSM (paper settings) rows (one more DGSM fit per fold)")
+    rows = p.add_mutually_exclusive_group()
+    rows.add_argument("--no-paper-row", dest="paper_row", action="store_false", default=None,
+                      help="skip the DGSM (paper settings) rows (one more DGSM fit per fold; "
+                           "the default with --quick)")
+    rows.add_argument("--paper-row", dest="paper_row", action="store_true", default=None,
+                      help="run the DGSM (paper settings) rows also with --quick")
     p.set_defaults(func=_run_cli)
 
 
@@ -137,7 +145,7 @@ def _run_cli(args) -> int:
         progress=True,
         gan=args.with_gan,
         turned=not args.no_turned,
-        paper_row=not args.no_paper_row,
+        paper_row=args.paper_row,
     )
     cls = summary["classification"]["DGSM"]
     print(f"DGSM classification rate: {100 * cls[0]:.1f} ± {100 * cls[1]:.1f} %")
