@@ -17,6 +17,8 @@ import numpy as np
 
 from spnkit.io import atomic_open
 
+from .selection import DEV_BASELINES, selection_table
+
 __all__ = ["draw_polar", "to_jsonable", "write_report"]
 
 
@@ -266,6 +268,13 @@ def _md_turned(summary: dict, tables: dict) -> list[str]:
             _md_table(tables["turned"]), ""]
 
 
+_SELECTION_TEXT = (
+    "Simulator seed 1 (never this report's evaluation building), aligned floors, 4 "
+    "leave-one-floor-out folds, this report's fold code and masks; means over the folds. "
+    "`python benchmarks/select_dgsm.py --variants NAME,...` reruns a row "
+    "(spnkit_dgsm/selection.py keeps the record).")
+
+
 def _md_table(rows: list[list[str]]) -> str:
     head = "| " + " | ".join(rows[0]) + " |"
     sep = "|" + "|".join("---" for _ in rows[0]) + "|"
@@ -345,6 +354,13 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
         _md_table(tables["completion"]),
         "",
         *_md_turned(summary, tables),
+        "## How DGSM() was chosen (development building only)",
+        _SELECTION_TEXT,
+        "",
+        _md_table(selection_table()),
+        "",
+        f"Best baselines on the same folds: {DEV_BASELINES}.",
+        "",
         "## Per fold",
         _md_table(fold_rows),
         "",
@@ -375,6 +391,9 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
         "<h2>Completion of a masked 90-degree view</h2>", _html_table(tables["completion"]),
         *([f"<h2>Turned frames (robustness)</h2><p>{html.escape(_turned_text(summary))}</p>",
            _html_table(tables["turned"])] if "turned" in tables else []),
+        "<h2>How DGSM() was chosen (development building only)</h2>",
+        f"<p>{html.escape(_SELECTION_TEXT)}</p>", _html_table(selection_table()),
+        f"<p>Best baselines on the same folds: {html.escape(DEV_BASELINES)}.</p>",
         "<h2>Per fold</h2>", _html_table(fold_rows),
         "<h2>Timing</h2><ul>" + "".join(f"<li>{html.escape(t[2:])}</li>" for t in online) + "</ul>",
         "<h2>Figures</h2>",
