@@ -108,8 +108,12 @@ def test_run_completion_baselines_rows(toy):
         "knn (cartesian)",
     }
     for r in rows:
-        assert 0 <= r["accuracy"] <= 1 and r["seconds_per_completion"] >= 0
         assert r["n_test"] == len(test)
+    # the polar mode row against the per-cell mode written out
+    counts = np.stack([(train.polar == v).sum(axis=0) for v in range(3)])
+    mode = np.broadcast_to(counts.argmax(axis=0), test.polar.shape)
+    expect = np.mean(mode[masks] == test.polar[masks])
+    assert next(r for r in rows if r["method"] == "mode (polar)")["accuracy"] == pytest.approx(expect)
     with pytest.raises(ValueError, match="masks"):
         run_completion_baselines(train, test, masks[:3])
     with pytest.raises(ValueError, match="unknown completion baselines"):

@@ -63,7 +63,15 @@ def test_complete_task_accuracy_and_uncertainty(tasks, small_model, toy_data):
     expect = np.mean(out["filled"][masks] == Xt[:6][masks])
     assert out["accuracy"] == pytest.approx(expect)
     assert np.all(out["uncertainty"][~masks] == 0)
-    assert np.all((out["uncertainty"][masks] >= 0) & (out["uncertainty"][masks] <= 1))
+    # independent truth: 1 - P(x_v = filled | observed) from two likelihood queries
+    masked = Xt[:1].astype(np.int64).copy()
+    masked[masks[:1]] = -1
+    base = small_model.score_samples(masked)[0]
+    for r, a in list(zip(*np.nonzero(masks[0])))[::97]:
+        probe = masked.copy()
+        probe[0, r, a] = out["filled"][0, r, a]
+        p_chosen = np.exp(small_model.score_samples(probe)[0] - base)
+        assert out["uncertainty"][0, r, a] == pytest.approx(1 - p_chosen, abs=1e-5)
 
 
 def _square_room(size_m: float = 6.0, res: float = 0.05) -> GridMap:
