@@ -7,15 +7,60 @@
   with its own work buffers, see ``CompiledSPN._workspace``) run in parallel.
 - ``FASTMATH``: reassociation/contraction/approximate functions, but *not* the
   ``nnan``/``ninf`` flags, because the kernels rely on ``-inf`` (log 0) and NaN checks.
+
+Numba keys a cached kernel on its own source file only, so a kernel that inlines a
+helper from another module (every kernel calls ``kernels.scaled.scaled_up_chunk``)
+would keep running the old helper after an upgrade or a ``git pull``: silently wrong
+values. :func:`purge_stale_cache` therefore hashes every kernel source at import and
+deletes spnkit's cached kernels when the hash changed.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 import numba
 
 CACHE = os.environ.get("SPNKIT_NUMBA_CACHE", "1") != "0"
+_PACKAGE = Path(__file__).resolve().parent
+_STAMP = "spnkit-kernel-sources.sha256"
+
+
+def kernel_sources(package: Path = _PACKAGE) -> list[Path]:
+    """The files whose code the cached kernels contain."""
+    return sorted((package / "kernels").glob("*.py")) + [package / "_numba_config.py"]
+
+
+def purge_stale_cache(package: Path = _PACKAGE) -> bool:
+    """Delete the package's cached kernels (``__pycache__/*.nbi|*.nbc``) if the kernel
+    sources changed since they were written; returns True if it purged. Read-only
+    installs are left alone (numba cannot write a cache there either)."""
+    digest = hashlib.sha256()
+    for f in kernel_sources(package):
+        digest.update(f.name.encode() + b"\0" + f.read_bytes())
+    want = digest.hexdigest()
+    stamp = package / "__pycache__" / _STAMP
+    try:
+        if stamp.read_text() == want:
+            return False
+    except OSError:
+        pass
+    try:
+        for f in [*package.rglob("__pycache__/*.nbi"), *package.rglob("__pycache__/*.nbc")]:
+            f.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        tmp = stamp.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(want)
+        os.replace(tmp, stamp)
+    except OSError:
+        return False
+    return True
+
+
+if CACHE:
+    purge_stale_cache()
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 #: options for kernels that run parallel over batch chunks
