@@ -17,7 +17,8 @@ import spnkit as sk
 from spnkit.kernels.scaled import LONG_PRODUCT
 from spnkit.testing import naive_edge_posteriors, naive_log_likelihood
 
-REL = 1e-6
+from .test_precision import _check
+
 STATES = 3
 
 
@@ -89,14 +90,6 @@ def _truth(params, X, cells):
         C = lprior.size
         out = np.where((y[:, None] < 0) | (y[:, None] == np.arange(C)[None]), out, -np.inf)
     return out
-
-
-def _check(got, truth, rel=REL):
-    truth = np.asarray(truth)
-    fin = np.isfinite(truth)
-    assert np.array_equal(np.isfinite(got), fin)
-    err = np.abs(got[fin] - truth[fin]) / np.maximum(1.0, np.abs(truth[fin]))
-    assert err.max(initial=0.0) <= rel, f"max relative error {err.max():.3g}"
 
 
 def _grids(rng, n, cells, missing=0.2):
