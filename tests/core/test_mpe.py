@@ -169,12 +169,16 @@ def test_mpe_counts_on_dense_blocks_match_naive_walk(seed):
             for x in X:
                 _, chosen, ties = naive_sum_max_down(root, x, weighted=weighted, upward=upward,
                                                      return_ties=True)
+                single = net.mpe_counts(x[None], upward=upward, weighted=weighted)[0]
                 if ties:
-                    tied += net.mpe_counts(x[None], upward=upward, weighted=weighted)[0]
+                    tied += single
                     n_tied += 1
                     continue
+                one = np.zeros_like(counts)
                 for node, i in chosen:
-                    ref[_edge_slot(net, node.name, i)] += 1
+                    one[_edge_slot(net, node.name, i)] += 1
+                np.testing.assert_array_equal(single, one)  # the one-row walk
+                ref += one
             assert n_tied < len(X) // 2
             np.testing.assert_array_equal(counts - tied, ref)
             done, _ = net.mpe(X, upward=upward)
