@@ -34,7 +34,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-import spnkit as sk  # noqa: E402
+import spnkit as sk
 
 STATES = 3
 WINDOW = 0.05

@@ -72,7 +72,6 @@ from .kernels.nodes import (
     scaled_nodes_kernel,
     scaled_nodes_kernel_serial,
 )
-from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
 from .kernels.scaled import (
     GROUP_PRODUCT,
     GROUP_TRACKED,
@@ -81,8 +80,9 @@ from .kernels.scaled import (
     scaled_ll_kernel_serial,
     weight_sums,
 )
-from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
+from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
 from .layout import Layout
+from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
 from .structure.validity import ValidityReport, validate
 
 __all__ = ["CheckedData", "CompiledSPN", "compile"]
