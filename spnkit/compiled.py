@@ -1008,14 +1008,7 @@ class CompiledSPN:
         Missing values are marginalised as in :meth:`log_likelihood`.
         """
         method = self._check_method(method, dtype)
-        idx = np.asarray(nodes)
-        if idx.ndim != 1 or (idx.size and idx.dtype.kind not in "iu"):
-            raise ValueError(f"nodes: expected a 1-D sequence of node indices, got {nodes!r}")
-        idx = idx.astype(np.int64)
-        bad = (idx < 0) | (idx >= self.num_nodes)
-        if bad.any():
-            raise ValueError(f"nodes: index {int(idx[bad][0])} is out of range "
-                             f"[0, {self.num_nodes})")
+        idx = self._check_nodes(nodes)
         Xf = self.check_data(X)
         n = Xf.shape[0]
         out = np.empty((n, idx.size), dtype=np.float64)
@@ -1042,6 +1035,18 @@ class CompiledSPN:
                 o = self._log_nodes(Xc, LP, idx)
             out[s:s + Xc.shape[0]] = o
         return out
+
+    def _check_nodes(self, nodes: Any) -> np.ndarray:
+        """``nodes`` as int64 compiled node indices, or a ValueError naming the problem."""
+        idx = np.asarray(nodes)
+        if idx.ndim != 1 or (idx.size and idx.dtype.kind not in "iu"):
+            raise ValueError(f"nodes: expected a 1-D sequence of node indices, got {nodes!r}")
+        idx = idx.astype(np.int64)
+        bad = (idx < 0) | (idx >= self.num_nodes)
+        if bad.any():
+            raise ValueError(f"nodes: index {int(idx[bad][0])} is out of range "
+                             f"[0, {self.num_nodes})")
+        return idx
 
     def _log_nodes(self, Xc: np.ndarray, LP: np.ndarray, idx: np.ndarray) -> np.ndarray:
         Xc = np.ascontiguousarray(Xc)
@@ -1155,20 +1160,22 @@ class CompiledSPN:
         return p
 
     # ------------------------------------------------------------------ derivatives / EM
-    def _backward(self, Xf: np.ndarray, want_full: bool, want_leaf: bool,
+    def _backward(self, Xf: np.ndarray, sel: np.ndarray | None, want_leaf: bool,
                   method: str = "scaled"):
-        """(ll, counts, log derivatives, leaf responsibilities) of the derivative pass."""
+        """(ll, counts, log derivatives, leaf responsibilities) of the derivative pass;
+        ``sel``: the nodes whose log derivatives to return (None: none)."""
         n = Xf.shape[0]
-        N = self.num_nodes
+        want_full = sel is not None
+        sel = np.asarray(sel if want_full else (), dtype=np.int64)
         counts = np.zeros(self._weights.size, dtype=np.float64)
         ll = np.empty(n, dtype=np.float64)
-        full = np.empty((n, N) if want_full else (0, 0), dtype=np.float64)
+        full = np.empty((n, sel.size) if want_full else (0, 0), dtype=np.float64)
         resp = np.zeros((n, self._num_generic if want_leaf else 0), dtype=np.float64)
         for s in range(0, n, ROWS_PER_CALL):
             sl = slice(s, min(n, s + ROWS_PER_CALL))
             Xc = np.ascontiguousarray(Xf[sl])
             call = self._flow_call if method == "scaled" else self._log_backward_call
-            lc, cnt, fo, ro = call(Xc, want_full, resp.shape[1])
+            lc, cnt, fo, ro = call(Xc, want_full, resp.shape[1], sel)
             counts += cnt
             ll[sl] = lc
             if want_full:
@@ -1176,12 +1183,12 @@ class CompiledSPN:
             resp[sl] = ro
         return ll, counts, full, resp
 
-    def _flow_call(self, Xc: np.ndarray, want_full: bool, width: int):
+    def _flow_call(self, Xc: np.ndarray, want_full: bool, width: int, sel: np.ndarray):
         """Scaled upward + backward pass; flagged rows are redone on the log path."""
         nr, N = Xc.shape[0], self.num_nodes
         LP = self._leaf_lp(Xc, False, scaled=True)
         T, B = self._threads_and_chunk(nr, SCALED_CHUNK)
-        cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width)
+        cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width, sel.size)
         flag = np.zeros(nr, dtype=np.int32)
         ws = (self._workspace("GD", (T, self._num_rows, B), np.float64),
               self._workspace("GP", (T, N, B) if want_full else (T, 1, 1), np.float64),
@@ -1193,12 +1200,12 @@ class CompiledSPN:
              self.child_ptr, self.child_idx, self._wlin, self._egrp, self._mrow, self._erow,
              self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
              self._ltab, self._ltab_max, self.node_grp, self.kind, self._sedge, want_full,
-             *self._scaled_ws(T, B), *ws, fo, cnt, ro, lc, flag)
+             sel, *self._scaled_ws(T, B), *ws, fo, cnt, ro, lc, flag)
         counts = cnt.sum(axis=0)[: self._weights.size]
         redo = np.flatnonzero(flag)
         if redo.size:
             l2, c2, f2, r2 = self._log_backward_call(np.ascontiguousarray(Xc[redo]), want_full,
-                                                     width)
+                                                     width, sel)
             lc[redo] = l2
             counts += c2
             if want_full:
@@ -1206,35 +1213,40 @@ class CompiledSPN:
             ro[redo] = r2
         return lc, counts, fo, ro
 
-    def _backward_outputs(self, nr: int, T: int, want_full: bool, width: int):
+    def _backward_outputs(self, nr: int, T: int, want_full: bool, width: int, nsel: int):
         """(per-thread counts, log derivatives, leaf responsibilities, ll) of one call."""
         cnt = np.zeros((T, max(self._weights.size, 1)), dtype=np.float64)
-        fo = np.empty((nr, self.num_nodes) if want_full else (1, 1), dtype=np.float64)
+        fo = np.empty((nr, nsel) if want_full else (1, 1), dtype=np.float64)
         return cnt, fo, np.zeros((nr, width), dtype=np.float64), np.empty(nr, dtype=np.float64)
 
-    def _log_backward_call(self, Xc: np.ndarray, want_full: bool, width: int):
+    def _log_backward_call(self, Xc: np.ndarray, want_full: bool, width: int,
+                           sel: np.ndarray):
         """Float64 log-space upward + backward pass of one call's rows."""
         nr = Xc.shape[0]
         LP = self._leaf_lp(Xc, False)
         T, B = self._threads_and_chunk(nr, LOG_CHUNK)
-        cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width)
+        cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width, sel.size)
         kern = self._kernel(backward_kernel, backward_kernel_serial, T)
         kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
              self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
-             self._sum_pos, self._sedge, self._weights.size, want_full,
+             self._sum_pos, self._sedge, self._weights.size, want_full, sel,
              self._log_ws(T, B), self._log_ws(T, B, "D"), fo, cnt, ro, lc)
         return lc, cnt.sum(axis=0)[: self._weights.size], fo, ro
 
-    def log_derivatives(self, X: Any, method: str = "scaled") -> np.ndarray:
+    def log_derivatives(self, X: Any, method: str = "scaled", nodes: Any = None) -> np.ndarray:
         """(n, num_nodes): log(d log S / d S_node) per row, in compiled node order.
 
         ``exp(out[i, j]) * S_j(x_i)`` summed appropriately gives posterior usage; a
         row with S(x) = 0 gives NaN. ``method``: ``"scaled"`` (the backward pass of
-        :mod:`spnkit.kernels.flow`) or ``"log"`` (float64 log space).
+        :mod:`spnkit.kernels.flow`) or ``"log"`` (float64 log space). ``nodes``:
+        compiled node indices; only their columns are computed and returned,
+        ``(n, len(nodes))`` (e.g. the indicators, for per-variable posteriors: far
+        less memory and time than every node's).
         """
         method = self._check_method(method)
+        sel = np.arange(self.num_nodes) if nodes is None else self._check_nodes(nodes)
         Xf = self.check_data(X)
-        _, _, full, _ = self._backward(Xf, True, False, method)
+        _, _, full, _ = self._backward(Xf, sel, False, method)
         return full
 
     def expected_counts(self, X: Any, method: str = "scaled") -> tuple[np.ndarray, float]:
@@ -1255,7 +1267,7 @@ class CompiledSPN:
         """
         method = self._check_method(method)
         Xf = self.check_data(X)
-        ll, counts, _, resp = self._backward(Xf, False, bool(leaves), method)
+        ll, counts, _, resp = self._backward(Xf, None, bool(leaves), method)
         return counts, ll, (resp if leaves else None)
 
     def mpe_counts(self, X: Any, upward: str = "sum", weighted: bool = True,
@@ -1308,7 +1320,7 @@ class CompiledSPN:
         """
         Xf = self.check_data(X)
         if soft:
-            ll, _, _, resp = self._backward(Xf, False, True)
+            ll, _, _, resp = self._backward(Xf, None, True)
             total = float(ll.sum())
         else:
             _, leaf_of, val, _ = self._mpe_pass(Xf, upward == "max", bool(weighted), False,

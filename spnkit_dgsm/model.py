@@ -566,7 +566,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         X = self.network_.sample(n, evidence=evidence, seed=seed)
         return X[:, :N_CELLS].reshape(n, N_RINGS, N_ANGLES).astype(np.int8)
 
-    def cell_marginals(self, polar: Any, chunk: int = 64,
+    def cell_marginals(self, polar: Any, chunk: int = 256,
                        label: str | None = None) -> np.ndarray:
         """P(x_cell = s | observed cells) for every cell: (N, 21, 56, 3).
 
@@ -585,7 +585,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         for lo in range(0, n, chunk):
             rows = self._rows(grids[lo : lo + chunk], y)
             with np.errstate(over="ignore", invalid="ignore"):
-                d = np.exp(net.log_derivatives(rows)[:, ind])
+                d = np.exp(net.log_derivatives(rows, nodes=ind))
             post[lo : lo + chunk, var, state] = np.nan_to_num(d)
         post = post.reshape(n, N_RINGS, N_ANGLES, N_STATES)
         total = post.sum(axis=-1, keepdims=True)

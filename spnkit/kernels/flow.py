@@ -227,29 +227,31 @@ def scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp
 
 
 @njit_serial
-def _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, GP, flag, full_out):
-    """``full_out[row, n] = log G_n - SC[g(n)] ln 2`` (= log d log S / d S_n)."""
-    N = mrow.shape[0]
+def _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, GP, flag, full_out, sel):
+    """``full_out[row, i] = log G_n - SC[g(n)] ln 2`` (= log d log S / d S_n) for the
+    selected nodes ``n = sel[i]``."""
     for b in range(nb):
         if flag[b] != 0:
             continue
-        for n in range(N):
+        for i in range(sel.shape[0]):
+            n = sel[i]
             r = mrow[n]
             gv = Gd[r, b] if r >= 0 else GP[n, b]
-            full_out[r0 + b, n] = math.log(gv) - SC[node_grp[n], b] * LN2 if gv > 0.0 \
+            full_out[r0 + b, i] = math.log(gv) - SC[node_grp[n], b] * LN2 if gv > 0.0 \
                 else -np.inf
 
 
 def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
                         erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
-                        node_grp, kind, sedge, want_full, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32,
+                        node_grp, kind, sedge, want_full, sel, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32,
                         WS_W64, WS_WI, WS_A, WS_A64, WS_AI, WS_G, WS_GP, WS_F64, WS_PS, WS_Q, full_out, counts,
                         leaf_resp, ll, out_flag):
     """Upward + backward pass of every row (scaled path).
 
     Writes ``ll`` (root log values), expected edge counts per thread into
     ``counts[t]``, leaf responsibilities ``leaf_resp[row, col]`` (if its width > 0),
-    log derivatives ``full_out`` (if ``want_full``); ``out_flag`` marks rows to redo
+    log derivatives ``full_out[row, i]`` of the nodes ``sel[i]`` (if ``want_full``);
+    ``out_flag`` marks rows to redo
     on the log path (their outputs here are not meaningful).
     """
     n = X.shape[0]
@@ -280,7 +282,7 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wl
             for b in range(nb):
                 out_flag[r0 + b] = flag[b]
             if want_full:
-                _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, WS_GP[t], flag, full_out)
+                _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, WS_GP[t], flag, full_out, sel)
             if do_leaf:
                 for m in range(N):
                     if kind[m] == 1:

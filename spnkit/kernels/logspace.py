@@ -159,11 +159,12 @@ def log_down_chunk(nb, kind, ptr, ch, logw, V, D):
 
 
 def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
-                    sedge, n_sedge, want_full, WS_V, WS_D, full_out, counts, leaf_resp, ll):
+                    sedge, n_sedge, want_full, sel, WS_V, WS_D, full_out, counts, leaf_resp, ll):
     """Derivative pass over all rows.
 
     Writes ``ll`` (root log values); if ``want_full`` writes
-    ``full_out[row, node] = log dS/dS_node - log S`` (= log d log S / d S_node);
+    ``full_out[row, i] = log dS/dS_n - log S`` (= log d log S / d S_n) of the nodes
+    ``n = sel[i]``;
     accumulates per-thread expected edge counts ``counts[t, sum_edge]`` and leaf
     responsibilities ``leaf_resp[row, col]`` for generic leaves (if its width > 0).
     """
@@ -188,8 +189,8 @@ def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_c
             if want_full:
                 for b in range(nb):
                     lr = V[root, b]
-                    for m in range(N):
-                        full_out[r0 + b, m] = D[m, b] - lr
+                    for i in range(sel.shape[0]):
+                        full_out[r0 + b, i] = D[sel[i], b] - lr
             for m in range(N):
                 k = kind[m]
                 if k == 2:

@@ -96,6 +96,21 @@ def test_log_derivatives_match_exact_node_differences(seed):
             )
             got = np.exp(L[i, net.index_of(node.name)])
             assert got == pytest.approx(d / s, rel=1e-6, abs=1e-12)
+    # selected columns only (any order, repeats): the same values, on both paths
+    sel = rng.integers(0, net.num_nodes, size=5)
+    for method in ("scaled", "log"):
+        full = L if method == "scaled" else net.log_derivatives(X, method="log")
+        np.testing.assert_array_equal(net.log_derivatives(X, method=method, nodes=sel),
+                                      full[:, sel])
+
+
+def test_log_derivatives_of_bad_nodes_are_rejected():
+    net = sk.compile(random_spn(rng_of(0), num_vars=2))
+    X = np.zeros((1, 2))
+    with pytest.raises(ValueError, match="out of range"):
+        net.log_derivatives(X, nodes=[net.num_nodes])
+    with pytest.raises(ValueError, match="1-D sequence"):
+        net.log_derivatives(X, nodes=[[0]])
 
 
 def test_log_derivatives_match_finite_differences_of_weights():
