@@ -1,5 +1,6 @@
 """spnkit: fast, general Sum-Product Networks (structure DSL, numba kernels, learning)."""
 
+from ._numba_config import purge_stale_cache as purge_stale_numba_cache
 from .compiled import CheckedData, CompiledSPN, compile
 from .errors import (
     ConfigError,
@@ -29,6 +30,7 @@ from .tasks import Task
 __version__ = "0.1.0"
 
 __all__ = [
+    "purge_stale_numba_cache",
     "Bernoulli",
     "Categorical",
     "CheckedData",

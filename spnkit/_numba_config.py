@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numba
@@ -33,12 +34,15 @@ def kernel_sources(package: Path = _PACKAGE) -> list[Path]:
     return sorted((package / "kernels").glob("*.py")) + [package / "_numba_config.py"]
 
 
-def purge_stale_cache(package: Path = _PACKAGE) -> bool:
-    """Delete the package's cached kernels (``__pycache__/*.nbi|*.nbc``) if the kernel
-    sources changed since they were written; returns True if it purged. Read-only
-    installs are left alone (numba cannot write a cache there either)."""
+def purge_stale_cache(package: Path = _PACKAGE, sources: Sequence[Path] | None = None) -> bool:
+    """Delete ``package``'s cached numba kernels (``**/__pycache__/*.nbi|*.nbc``) if
+    ``sources`` (default: spnkit's kernel files) changed since they were written;
+    returns True if it purged. Read-only installs are left alone (numba cannot write
+    a cache there either). Public as ``spnkit.purge_stale_numba_cache`` for packages
+    and plugins whose jitted functions call each other across modules."""
+    package = Path(package)
     digest = hashlib.sha256()
-    for f in kernel_sources(package):
+    for f in sorted(Path(f) for f in (kernel_sources(package) if sources is None else sources)):
         digest.update(f.name.encode() + b"\0" + f.read_bytes())
     want = digest.hexdigest()
     stamp = package / "__pycache__" / _STAMP

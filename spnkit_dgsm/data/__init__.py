@@ -1,5 +1,14 @@
 """DGSM data: simulated office building, real-robot loaders and the polar-grid pipeline."""
 
+from pathlib import Path as _Path
+
+import spnkit as _spnkit
+
+# the jitted ray casting inlines helpers and constants from other modules (grid,
+# geometry): drop the package's cached kernels when any of those sources changed
+_PKG = _Path(__file__).resolve().parent.parent
+_spnkit.purge_stale_numba_cache(_PKG, [*(_PKG / "data").rglob("*.py"), _PKG / "geometry.py"])
+
 from .dataset import KNOWN_CLASSES, NOVEL_CLASSES, Dataset
 from .errors import DatasetError
 from .grid import (

@@ -34,3 +34,20 @@ def test_a_change_to_any_kernel_source_drops_every_cached_kernel(tmp_path):
     assert _numba_config.purge_stale_cache(pkg)
     assert not any(f.exists() for f in files)
     assert not _numba_config.purge_stale_cache(pkg)
+
+
+def test_explicit_sources_guard_another_package(tmp_path):
+    """The public form: a package names the files its cached kernels depend on."""
+    import spnkit
+
+    pkg = _package(tmp_path)
+    dep = tmp_path / "constants.py"
+    dep.write_text("N = 1\n")
+    assert spnkit.purge_stale_numba_cache(pkg, [dep])
+    files = _cached(pkg)
+    (pkg / "kernels" / "a.py").write_text("x = 2\n")  # not a listed source: cache kept
+    assert not spnkit.purge_stale_numba_cache(pkg, [dep])
+    assert all(f.exists() for f in files)
+    dep.write_text("N = 2\n")
+    assert spnkit.purge_stale_numba_cache(pkg, [dep])
+    assert not any(f.exists() for f in files)
