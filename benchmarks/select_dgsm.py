@@ -5,7 +5,7 @@
 
 The development building is the simulator with seed 1 (never seed 0, the evaluation
 building), aligned floors, leave one floor out. Every variant runs the report's own
-fold function (``spnkit_dgsm.experiment``), so the three numbers per fold are the
+fold function (``spnkit_dgsm.experiment.dgsm_fold``), so the three numbers per fold are the
 report's: classification rate (mean per-class recall), novelty AUC (known test places
 against the novel places of the test floor) and completion accuracy (the report's
 masks: 14 consecutive angle bins, all rings), plus the fit time.
@@ -37,7 +37,7 @@ import numpy as np
 from spnkit.io import atomic_open
 from spnkit_dgsm.baselines.completion import make_view_masks
 from spnkit_dgsm.data import default_dataset
-from spnkit_dgsm.experiment import ProtocolOptions, _dgsm_fold, floor_split
+from spnkit_dgsm.experiment import ProtocolOptions, dgsm_fold, floor_split
 
 DEV_SEED = 1
 #: the 180-degree turn plus one angle bin either way of the grid and of its turned copy
@@ -72,7 +72,7 @@ def run_variant(ds, name: str, folds: int) -> list[dict[str, float]]:
     for k in range(folds):
         train, test, novel = floor_split(ds, k)
         masks = make_view_masks(len(test), seed=10_000 + opts.seed * 100 + k, bins=opts.mask_bins)
-        r = _dgsm_fold(train, test, novel, masks, opts, k)
+        r = dgsm_fold(train, test, novel, masks, opts, k)
         rows.append({"cls": 100 * r["classification_rate"], "auc": r["novelty"]["auc"] or np.nan,
                      "compl": 100 * r["completion"]["accuracy"], "fit": r["fit_seconds"]})
         print(f"{name} fold {k}: " + ", ".join(f"{a} {b:.3f}" for a, b in rows[-1].items()),

@@ -26,7 +26,8 @@ from .metrics import accuracy, classification_rate, roc
 from .model import DGSM, entropy
 from .tasks.queries import novelty
 
-__all__ = ["HOW_CHOSEN", "ProtocolOptions", "floor_split", "run_protocol", "run_turned_frames"]
+__all__ = ["HOW_CHOSEN", "ProtocolOptions", "dgsm_fold", "floor_split", "run_protocol",
+           "run_turned_frames"]
 
 #: the report's "how chosen" column for the DGSM rows and for each baseline selection
 HOW_CHOSEN = {
@@ -118,9 +119,14 @@ def _paper_fold(train, test, novel, opts: ProtocolOptions, fold: int) -> dict[st
     return out
 
 
-def _dgsm_fold(
+def dgsm_fold(
     train, test, novel, masks: np.ndarray, opts: ProtocolOptions, fold: int
 ) -> dict[str, Any]:
+    """One fold of the report's DGSM rows: fit ``DGSM(**opts.model_params)`` on
+    ``train`` and run all four experiments on ``test`` / ``novel`` with the completion
+    ``masks``; returns the fold's results (what ``run_protocol`` reports, the fitted
+    model under ``"model"``). ``benchmarks/select_dgsm.py`` calls it on the
+    development building."""
     model, t_fit = _fit_dgsm(train, opts, fold)
     classes = list(model.classes_)
 
@@ -244,7 +250,7 @@ def run_protocol(
         train, test, novel = floor_split(dataset, f)
         masks = make_view_masks(len(test), seed=10_000 + opts.seed * 100 + k, bins=opts.mask_bins)
         bar.set_postfix_str(f"floor {f}: DGSM")
-        res = _dgsm_fold(train, test, novel, masks, opts, k)
+        res = dgsm_fold(train, test, novel, masks, opts, k)
         if opts.paper_row:
             bar.set_postfix_str(f"floor {f}: DGSM (paper settings)")
             res["paper"] = _paper_fold(train, test, novel, opts, k)

@@ -2,7 +2,7 @@
 
 Every row was measured on the development building only (simulator seed 1, aligned
 floors, 4 leave-one-floor-out folds) with the report's own fold code
-(``spnkit_dgsm.experiment``) and masks; ``python benchmarks/select_dgsm.py --variants
+(``spnkit_dgsm.experiment.dgsm_fold``) and masks; ``python benchmarks/select_dgsm.py --variants
 NAME,...`` reruns any of them. The evaluation building (seed 0) never entered a choice.
 """
 
