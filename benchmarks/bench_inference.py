@@ -42,6 +42,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from dgsm_net import build_dgsm_net, random_grids
+from timing import seconds_per_call
 
 import spnkit as sk
 
@@ -58,14 +59,7 @@ def median_rate(fn, n_items: int, repeats: int, min_time: float = 0.2) -> float:
     fn()  # warm-up
     rates = []
     for _ in range(repeats):
-        k, t0 = 0, CLOCK()
-        while True:
-            fn()
-            k += 1
-            dt = CLOCK() - t0
-            if dt >= min_time:
-                break
-        rates.append(n_items * k / dt)
+        rates.append(n_items / seconds_per_call(fn, min_time, CLOCK))
     return statistics.median(rates)
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import os
 import shutil
 import statistics
@@ -33,6 +34,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+from timing import seconds_per_call
 
 import spnkit as sk
 
@@ -76,12 +80,20 @@ def queries(net, cells, classes):
     L256 = grids(rng, 256, cells, classes, missing=0.1, label=True)
     M64 = grids(rng, 64, cells, classes, missing=0.25)
     cls = [net.index_of(f"class:{c}") for c in range(classes)]
+    ind = np.flatnonzero((net.leaf_state >= 0) & (net.leaf_var < cells))
+    if "nodes" in inspect.signature(net.log_derivatives).parameters:
+        def indicator_derivatives():
+            return net.log_derivatives(M64, nodes=ind)
+    else:  # a tree from before log_derivatives(nodes=): the full matrix, then the columns
+        def indicator_derivatives():
+            return net.log_derivatives(M64)[:, ind]
     return {
         "log-likelihood B=1": (lambda: net.log_likelihood(X1), 1),
         "log-likelihood B=64": (lambda: net.log_likelihood(X64), 64),
         "class log-likelihoods B=64": (lambda: net.node_log_values(X64, cls), 64),
         "class posterior B=64 (posterior())": (lambda: net.posterior(X64, cells), 64),
         "cell marginals B=64 (log_derivatives)": (lambda: net.log_derivatives(M64), 64),
+        "cell marginals B=64 (indicators only)": (indicator_derivatives, 64),
         "soft E step, 256 labelled": (lambda: net.soft_em_statistics(L256), 256),
         "MPE B=64, 25% missing": (lambda: net.mpe(M64), 64),
     }
@@ -113,17 +125,6 @@ def import_copy(tree: str):
                     ignore=shutil.ignore_patterns("__pycache__"))
     sys.path.insert(0, str(tmp))
     return importlib.import_module("spnkit_before")
-
-
-def timed(fn, clock) -> float:
-    """Seconds per call over a window of at least WINDOW seconds."""
-    k, t0 = 0, clock()
-    while True:
-        fn()
-        k += 1
-        dt = clock() - t0
-        if dt >= WINDOW:
-            return dt / k
 
 
 def main() -> None:
@@ -167,7 +168,7 @@ def main() -> None:
         for _ in range(rounds):
             for n in names:
                 fn, size = qs[n][q]
-                per[n].append(timed(fn, clock) / size)
+                per[n].append(seconds_per_call(fn, WINDOW, clock) / size)
         line = "".join(f"{1e3 * statistics.median(per[n]):16.3f}{done[n]:>8d}/{qs[n][q][1]:<5d}"
                        for n in names)
         if len(names) > 1:
