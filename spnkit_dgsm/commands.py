@@ -49,14 +49,14 @@ def _dataset(path: str | None):
 
 
 def _train(args: argparse.Namespace) -> int:
-    from .model import DGSM
+    from .model import DGSM, em_iteration_cap
 
     ds = _dataset(args.data)
     keep = ds.known_mask() & ~np.isin(ds.floor, args.exclude_floor)
     train = ds.subset(keep)
     params: dict[str, Any] = {"seed": args.seed, "verbose": True}
     if args.max_iter is not None:
-        params["max_iter"] = params["mixture_iter"] = args.max_iter
+        params.update(em_iteration_cap(args.max_iter))
     model = DGSM(**params).fit(train.polar, train.label)
     model.save(args.out)
     em = (f"{model.n_hard_iter_} hard-EM + {len(model.history_) - 1 - model.n_hard_iter_} soft-EM"

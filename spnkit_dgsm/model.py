@@ -30,7 +30,7 @@ from ._checks import check_completion, check_loaded
 from .geometry import N_ANGLES, N_CELLS, N_RINGS, N_STATES
 from .structure import build_dgsm_network, set_class_prior
 
-__all__ = ["DGSM", "check_polar"]
+__all__ = ["DGSM", "check_polar", "em_iteration_cap"]
 
 #: the network shapes of ``DGSM(architecture=...)``
 ARCHITECTURES = ("mixture", "dense")
@@ -658,6 +658,12 @@ class DGSM(ClassifierMixin, BaseEstimator):
         from .paper import paper_params
 
         return cls(**paper_params(**overrides))
+
+
+def em_iteration_cap(n: int) -> dict[str, int]:
+    """DGSM parameters capping EM at ``n`` iterations in either architecture (hard EM
+    of ``"dense"``, each member's soft EM of ``"mixture"``): what ``--max-iter`` sets."""
+    return {"max_iter": n, "mixture_iter": n}
 
 
 def _augment(grids: np.ndarray, y: np.ndarray, shifts: Sequence[int], mirror: bool = False):

@@ -55,6 +55,7 @@ def reproduce(
         paper_row = not quick
     from .data import default_dataset
     from .experiment import ProtocolOptions, run_protocol, run_turned_frames
+    from .model import em_iteration_cap
     from .report import write_report
 
     t0 = time.perf_counter()
@@ -67,7 +68,7 @@ def reproduce(
     t_data = time.perf_counter() - t0
     params: dict[str, Any] = {}
     if max_iter is not None:
-        params["max_iter"] = params["mixture_iter"] = max_iter
+        params.update(em_iteration_cap(max_iter))
     opts = ProtocolOptions(
         seed=seed, quick=quick, baselines=baselines, model_params=params, progress=progress,
         gan=gan, paper_row=paper_row,

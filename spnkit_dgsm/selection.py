@@ -39,7 +39,8 @@ DEV_SELECTION: tuple[DevRow, ...] = (
 
 #: the best baseline of each task on the same development folds
 DEV_BASELINES = ("classification: MLP on the polar spectrum 85.2 %, SVM (test floor) 82.8 %; "
-                 "completion: KNN 81.9 %; novelty: one-class SVM AUC 0.33-0.76")
+                 "completion: KNN 81.9 %; novelty: one-class SVM (test floor) AUC 0.33-0.76 "
+                 "per fold")
 
 
 def selection_table() -> list[list[str]]:
