@@ -17,12 +17,14 @@ def test_networkx_graph_has_kinds_scopes_weights_and_params():
     assert g.number_of_nodes() == 7 and g.number_of_edges() == 6
     root = g.graph["root"]
     assert g.nodes[root]["kind"] == "sum" and g.nodes[root]["scope"] == (0, 1)
-    weights = sorted(d["weight"] for _, _, d in g.out_edges(root, data=True))
-    assert weights == [0.3, 0.7]
-    cats = [d for _, d in g.nodes(data=True) if d["kind"] == "categorical"]
-    assert sorted(tuple(d["probs"]) for d in cats) == [(0.25, 0.75), (0.5, 0.5)]
-    inds = [d for _, d in g.nodes(data=True) if d["kind"] == "indicator"]
-    assert sorted(d["state"] for d in inds) == [0, 1] and all(d["var"] == 0 for d in inds)
+    # each edge carries its own child's weight, each leaf its own parameters
+    by_name = {d["name"]: i for i, d in g.nodes(data=True)}
+    weight_of = {g.nodes[q]["name"]: d["weight"] for _, q, d in g.out_edges(root, data=True)}
+    assert weight_of == {"a": 0.3, "b": 0.7}
+    for prod, state, probs in (("a", 0, (0.25, 0.75)), ("b", 1, (0.5, 0.5))):
+        kids = {g.nodes[q]["kind"]: g.nodes[q] for q in g.successors(by_name[prod])}
+        assert tuple(kids["categorical"]["probs"]) == probs and kids["categorical"]["var"] == 1
+        assert kids["indicator"]["state"] == state and kids["indicator"]["var"] == 0
     import networkx as nx
 
     assert nx.is_directed_acyclic_graph(g)

@@ -2,7 +2,6 @@
 
 import json
 
-import numpy as np
 import pytest
 
 from spnkit_dgsm.cli import build_parser, main
@@ -42,6 +41,6 @@ def test_cli_errors_are_reported_not_raised(tmp_path, capsys):
     assert main(["data", "from-log", str(tmp_path / "empty.log"), "--out",
                  str(tmp_path / "x.npz")]) == 2
     assert "no laser scans" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as exc:
         main(["data", "simulate"])  # --out is required
-    assert np.isfinite(1.0)
+    assert exc.value.code == 2 and "--out" in capsys.readouterr().err

@@ -88,7 +88,8 @@ def test_collapse_merges_chains_exactly():
     assert rep.single_child_products == 1 and rep.merged_products >= 1
     # outer sum becomes 0.65 * [x0 = 0] + 0.35 * [x0 = 1]
     s = next(n for n in spnkit.topological_order(new) if n.kind == "sum")
-    assert sorted(np.round(s.weights, 12).tolist()) == [0.35, 0.65]
+    by_state = {c.state: w for c, w in zip(s.children, np.round(s.weights, 12))}
+    assert by_state == {0: 0.65, 1: 0.35} and all(c.var == 0 for c in s.children)
     assert all(c.kind != "product" for c in new.children)
     np.testing.assert_allclose(naive_joint(new)[1], naive_joint(root)[1], rtol=1e-12)
 
