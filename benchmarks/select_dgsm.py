@@ -1,10 +1,15 @@
 """How the DGSM defaults were chosen: variants on the DEVELOPMENT building only.
 
     python benchmarks/select_dgsm.py [--variants mix4x10,mix12x6,...] [--folds 4]
-        [--out select_dgsm.md]
+        [--seeds 1,2,3] [--baselines] [--out select_dgsm.md]
 
 The development building is the simulator with seed 1 (never seed 0, the evaluation
-building), aligned floors, leave one floor out. Every variant runs the report's own
+building), aligned floors, leave one floor out. ``--seeds`` runs more development
+buildings (other simulator seeds, never 0): a fold's classification rate moves by
+several points with which rooms a floor happens to hold, so one building alone cannot
+tell a 1-point lever from noise. ``--baselines`` adds the report's classification
+baselines on the same folds and prints DGSM's margin over the best of them per
+building (what issue 11's "best baseline + 2" asks). Every variant runs the report's own
 fold function (``spnkit_dgsm.experiment.dgsm_fold``), so the three numbers per fold are the
 report's: classification rate (mean per-class recall), novelty AUC (known test places
 against the novel places of the test floor) and completion accuracy (the report's
@@ -35,11 +40,14 @@ from typing import Any
 import numpy as np
 
 from spnkit.io import atomic_open
+from spnkit_dgsm.baselines.classify import run_classification_baselines
 from spnkit_dgsm.baselines.completion import make_view_masks
 from spnkit_dgsm.data import default_dataset
 from spnkit_dgsm.experiment import ProtocolOptions, dgsm_fold, floor_split
 
 DEV_SEED = 1
+#: the evaluation building's simulator seed: never used to choose anything
+EVAL_SEED = 0
 #: the 180-degree turn plus one angle bin either way of the grid and of its turned copy
 JITTER_SHIFTS = (28, 1, -1, 27, 29)
 
@@ -65,8 +73,8 @@ def variant_params(name: str) -> dict[str, Any]:
     return params
 
 
-def run_variant(ds, name: str, folds: int) -> list[dict[str, float]]:
-    opts = ProtocolOptions(seed=DEV_SEED, progress=False, paper_row=False,
+def run_variant(ds, name: str, folds: int, seed: int = DEV_SEED) -> list[dict[str, float]]:
+    opts = ProtocolOptions(seed=seed, progress=False, paper_row=False,
                            model_params=variant_params(name))
     rows = []
     for k in range(folds):
@@ -75,9 +83,50 @@ def run_variant(ds, name: str, folds: int) -> list[dict[str, float]]:
         r = dgsm_fold(train, test, novel, masks, opts, k)
         rows.append({"cls": 100 * r["classification_rate"], "auc": r["novelty"]["auc"] or np.nan,
                      "compl": 100 * r["completion"]["accuracy"], "fit": r["fit_seconds"]})
-        print(f"{name} fold {k}: " + ", ".join(f"{a} {b:.3f}" for a, b in rows[-1].items()),
-              flush=True)
+        print(f"{name} (seed {seed}) fold {k}: "
+              + ", ".join(f"{a} {b:.3f}" for a, b in rows[-1].items()), flush=True)
     return rows
+
+
+def run_baselines(ds, folds: int, seed: int) -> dict[str, float]:
+    """Mean classification rate (%) of each report baseline row over the folds."""
+    rates: dict[str, list[float]] = {}
+    for k in range(folds):
+        train, test, _ = floor_split(ds, k)
+        for r in run_classification_baselines(train, test, seed=seed + k):
+            rates.setdefault(f"{r['method']} ({r['selection']})", []).append(
+                100 * r["classification_rate"])
+    return {name: float(np.mean(v)) for name, v in rates.items()}
+
+
+def parse_seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise SystemExit(f"--seeds: expected comma-separated integers, got {text!r}") from None
+    if not seeds or EVAL_SEED in seeds:
+        raise SystemExit(f"--seeds: expected development seeds (not {EVAL_SEED}, the evaluation "
+                         f"building), got {text!r}")
+    return seeds
+
+
+def margin_table(results: dict, baselines: dict[int, dict[str, float]]) -> str:
+    """DGSM's classification margin over the best baseline row, per building."""
+    out = ["| building (seed) | best baseline | its rate % | "
+           + " | ".join(f"{v} % (margin)" for v in results) + " |",
+           "|---|---|---|" + "---|" * len(results)]
+    margins: dict[str, list[float]] = {v: [] for v in results}
+    for seed, rows in baselines.items():
+        best = max(rows, key=rows.get)
+        cells = []
+        for v, per_seed in results.items():
+            rate = float(np.mean([r["cls"] for r in per_seed[seed]]))
+            margins[v].append(rate - rows[best])
+            cells.append(f"{rate:.1f} ({rate - rows[best]:+.1f})")
+        out.append(f"| {seed} | {best} | {rows[best]:.1f} | " + " | ".join(cells) + " |")
+    out.append("| mean | | | " + " | ".join(f"margin {np.mean(m):+.1f}" for m in margins.values())
+               + " |")
+    return "\n".join(out)
 
 
 def table(results: dict[str, list[dict[str, float]]]) -> str:
@@ -96,13 +145,37 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--variants", default="dense,mix12x6-noaug,mix12x6-nomirror,mix12x6")
     p.add_argument("--folds", type=int, default=4)
+    p.add_argument("--seeds", default=str(DEV_SEED),
+                   help=f"development buildings (simulator seeds, not {EVAL_SEED})")
+    p.add_argument("--baselines", action="store_true",
+                   help="also run the classification baselines and print DGSM's margin")
     p.add_argument("--out", default="select_dgsm.md")
     a = p.parse_args(argv)
-    ds = default_dataset(seed=DEV_SEED, floor_turns="aligned")
+    seeds = parse_seeds(a.seeds)
+    variants = a.variants.split(",")
+    for v in variants:
+        variant_params(v)  # unknown names fail before any fit
     t0 = time.perf_counter()
-    results = {v: run_variant(ds, v, a.folds) for v in a.variants.split(",")}
-    md = (f"Development building (simulator seed {DEV_SEED}, aligned floors), {a.folds} "
-          f"leave-one-floor-out folds, {time.perf_counter() - t0:.0f} s.\n\n{table(results)}\n")
+    results: dict[str, dict[int, list]] = {v: {} for v in variants}
+    baselines: dict[int, dict[str, float]] = {}
+    parts = []
+    for seed in seeds:
+        ds = default_dataset(seed=seed, floor_turns="aligned")
+        for v in variants:
+            results[v][seed] = run_variant(ds, v, a.folds, seed)
+        if a.baselines:
+            baselines[seed] = run_baselines(ds, a.folds, seed)
+        parts.append(f"Development building (simulator seed {seed}, aligned floors), "
+                     f"{a.folds} leave-one-floor-out folds.\n\n"
+                     + table({v: results[v][seed] for v in variants}) + "\n")
+    if len(seeds) > 1:
+        pooled = {v: [r for s in seeds for r in results[v][s]] for v in variants}
+        parts.append(f"All {len(seeds)} development buildings ({len(seeds) * a.folds} folds)."
+                     f"\n\n{table(pooled)}\n")
+    if baselines:
+        parts.append("Classification margin over the best baseline row of each building."
+                     f"\n\n{margin_table(results, baselines)}\n")
+    md = "\n".join(parts) + f"\n{time.perf_counter() - t0:.0f} s in all.\n"
     print(md)
     with atomic_open(a.out, "w") as fh:
         fh.write(md)

@@ -17,7 +17,7 @@ import numpy as np
 
 from spnkit.io import atomic_open
 
-from .selection import DEV_BASELINES, selection_table
+from .selection import DEV_BASELINES, margin_table, selection_table
 
 __all__ = ["draw_polar", "to_jsonable", "write_report"]
 
@@ -273,6 +273,12 @@ _SELECTION_TEXT = (
     "leave-one-floor-out folds, this report's fold code and masks; means over the folds. "
     "`python benchmarks/select_dgsm.py --variants NAME,...` reruns a row "
     "(spnkit_dgsm/selection.py keeps the record).")
+_MARGIN_TEXT = (
+    "The default against each building's best classification baseline row on five "
+    "development buildings (simulator seeds 1-5, same protocol; "
+    "`python benchmarks/select_dgsm.py --variants mix12x6 --seeds 1,2,3,4,5 --baselines`; "
+    "the baselines' seeds follow the report's, so seed 1's MLP reads 84.5 here and 85.2 "
+    "above, the spread of its random initialisation):")
 
 
 def _md_table(rows: list[list[str]]) -> str:
@@ -361,6 +367,10 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
         "",
         f"Best baselines on the same folds: {DEV_BASELINES}.",
         "",
+        _MARGIN_TEXT,
+        "",
+        _md_table(margin_table()),
+        "",
         "## Per fold",
         _md_table(fold_rows),
         "",
@@ -394,6 +404,7 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
         "<h2>How DGSM() was chosen (development building only)</h2>",
         f"<p>{html.escape(_SELECTION_TEXT)}</p>", _html_table(selection_table()),
         f"<p>Best baselines on the same folds: {html.escape(DEV_BASELINES)}.</p>",
+        f"<p>{html.escape(_MARGIN_TEXT)}</p>", _html_table(margin_table()),
         "<h2>Per fold</h2>", _html_table(fold_rows),
         "<h2>Timing</h2><ul>" + "".join(f"<li>{html.escape(t[2:])}</li>" for t in online) + "</ul>",
         "<h2>Figures</h2>",

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DevRow", "DEV_BASELINES", "DEV_SELECTION", "selection_table"]
+__all__ = ["DevRow", "DEV_BASELINES", "DEV_MARGINS", "DEV_SELECTION", "MarginRow",
+           "margin_table", "selection_table"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,40 @@ DEV_SELECTION: tuple[DevRow, ...] = (
 DEV_BASELINES = ("classification: MLP on the polar spectrum 85.2 %, SVM (test floor) 82.8 %; "
                  "completion: KNN 81.9 %; novelty: one-class SVM (test floor) AUC 0.33-0.76 "
                  "per fold")
+
+
+@dataclass(frozen=True)
+class MarginRow:
+    """The default DGSM() against the best classification baseline row of one
+    development building (the report's fold code; means of its 4 folds)."""
+
+    seed: int  #: simulator seed of the development building (never 0)
+    best_baseline: str
+    baseline: float  #: its classification rate, %
+    dgsm: float  #: DGSM() classification rate, %
+
+
+#: ``python benchmarks/select_dgsm.py --variants mix12x6 --seeds 1,2,3,4,5 --baselines``
+#: (session 4): how far the default is from "best baseline + 2" before the evaluation
+#: building is looked at; one building alone moves by +-1-2 points with its rooms
+DEV_MARGINS: tuple[MarginRow, ...] = (
+    MarginRow(1, "MLP on the polar spectrum", 84.5, 87.2),
+    MarginRow(2, "SVM (test floor)", 86.1, 87.9),
+    MarginRow(3, "SVM (test floor)", 87.7, 87.8),
+    MarginRow(4, "SVM (test floor)", 83.9, 84.7),
+    MarginRow(5, "SVM (test floor)", 84.5, 84.3),
+)
+
+
+def margin_table() -> list[list[str]]:
+    """:data:`DEV_MARGINS` as table rows (header first, mean last), for the report."""
+    rows = [["building (seed)", "best baseline", "its class. %", "DGSM() class. %", "margin"]]
+    for r in DEV_MARGINS:
+        rows.append([str(r.seed), r.best_baseline, f"{r.baseline:.1f}", f"{r.dgsm:.1f}",
+                     f"{r.dgsm - r.baseline:+.1f}"])
+    mean = sum(r.dgsm - r.baseline for r in DEV_MARGINS) / len(DEV_MARGINS)
+    rows.append(["mean", "", "", "", f"{mean:+.1f}"])
+    return rows
 
 
 def selection_table() -> list[list[str]]:

@@ -39,3 +39,33 @@ def test_every_recorded_variant_can_be_rerun_and_the_table_has_every_row():
         mod.variant_params(r.variant)  # raises SystemExit on an unknown name
     rows = selection_table()
     assert [r[0] for r in rows[1:]] == [r.variant for r in DEV_SELECTION]
+
+
+def test_development_seeds_exclude_the_evaluation_building():
+    import pytest
+
+    mod = _select_dgsm()
+    assert mod.parse_seeds("1,2, 3") == [1, 2, 3]
+    for bad in ("0", "1,0", "", "one"):
+        with pytest.raises(SystemExit):
+            mod.parse_seeds(bad)
+
+
+def test_margin_table_takes_each_buildings_best_baseline():
+    mod = _select_dgsm()
+    results = {"mix12x6": {1: [{"cls": 86.0}, {"cls": 88.0}], 2: [{"cls": 84.0}]}}
+    baselines = {1: {"svm": 85.0, "mlp": 86.5}, 2: {"svm": 84.5, "mlp": 80.0}}
+    lines = mod.margin_table(results, baselines).splitlines()
+    assert lines[2] == "| 1 | mlp | 86.5 | 87.0 (+0.5) |"
+    assert lines[3] == "| 2 | svm | 84.5 | 84.0 (-0.5) |"
+    assert lines[4] == "| mean | | | margin +0.0 |"
+
+
+def test_margin_record_is_rendered_with_its_mean():
+    from spnkit_dgsm.selection import DEV_MARGINS, margin_table
+
+    rows = margin_table()
+    assert [int(r[0]) for r in rows[1:-1]] == [m.seed for m in DEV_MARGINS]
+    assert 0 not in [m.seed for m in DEV_MARGINS]  # never the evaluation building
+    # row 1: 87.2 - 84.5; the mean of (+2.7, +1.8, +0.1, +0.8, -0.2) is +1.04
+    assert rows[1][-1] == "+2.7" and rows[-1] == ["mean", "", "", "", "+1.0"]
