@@ -887,37 +887,44 @@ class CompiledSPN:
         return out
 
     def _mpe_pass(self, Xf: np.ndarray, maxmode: bool, weighted: bool, do_counts: bool,
-                  method: str):
+                  method: str, fill: bool = True):
         """Upward + downward selection. Returns (X_out, leaf_of, val, counts).
 
-        ``counts`` is None unless ``do_counts`` (saves zeroing one float per edge).
+        ``counts`` is None unless ``do_counts`` (saves zeroing one float per edge);
+        ``X_out`` and ``leaf_of`` are None unless ``fill`` (counts only: no copy of the
+        data, no write per reached leaf).
         """
         n = Xf.shape[0]
         scaled = method == "scaled"
         if n <= ROWS_PER_CALL:
             LP = self._leaf_lp(Xf, maxmode, scaled)
-            return self._mpe_call(Xf, LP, maxmode, weighted, do_counts,
+            return self._mpe_call(Xf, LP, maxmode, weighted, do_counts, fill,
                                   0 if method == "scaled" else 1)
-        out = Xf.copy()
-        leaf_of = np.full((n, max(self.num_vars, 1)), -1, dtype=np.int32)
+        out = Xf.copy() if fill else None
+        leaf_of = np.full((n, max(self.num_vars, 1)), -1, dtype=np.int32) if fill else None
         val = np.empty(n, dtype=np.float64)
         counts = np.zeros(self._weights.size, dtype=np.float64) if do_counts else None
         for s in range(0, n, ROWS_PER_CALL):
             sl = slice(s, min(n, s + ROWS_PER_CALL))
             Xc = Xf[sl]
             LP = self._leaf_lp(Xc, maxmode, scaled)
-            o, lo, v, c = self._mpe_call(Xc, LP, maxmode, weighted, do_counts,
+            o, lo, v, c = self._mpe_call(Xc, LP, maxmode, weighted, do_counts, fill,
                                          0 if method == "scaled" else 1)
-            out[sl], leaf_of[sl], val[sl] = o, lo, v
+            val[sl] = v
+            if fill:
+                out[sl], leaf_of[sl] = o, lo
             if do_counts:
                 counts += c
         return out, leaf_of, val, counts
 
-    def _mpe_call(self, Xc, LP, maxmode, weighted, do_counts, method_code):
+    def _mpe_call(self, Xc, LP, maxmode, weighted, do_counts, fill, method_code):
         nr = Xc.shape[0]
         T, B = self._threads_and_chunk(nr, SCALED_CHUNK if method_code == 0 else LOG_CHUNK)
-        out = Xc.copy()
-        leaf_of = np.full((nr, max(self.num_vars, 1)), -1, dtype=np.int32)
+        if fill:
+            out = Xc.copy()
+            leaf_of = np.full((nr, max(self.num_vars, 1)), -1, dtype=np.int32)
+        else:
+            out, leaf_of = np.zeros((1, 1)), np.zeros((1, 1), dtype=np.int32)
         val = np.empty(nr, dtype=np.float64)
         flag = np.zeros(nr, dtype=np.int32)
         counts = np.zeros((T, max(self._weights.size, 1) if do_counts else 1), dtype=np.float64)
@@ -933,7 +940,7 @@ class CompiledSPN:
         arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
         reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
         kern = self._kernel(mpe_kernel, mpe_kernel_serial, T)
-        kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
+        kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, fill, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
                    self.leaf_state, self.leaf_col, self._sum_pos, self._gtab, self._ltab,
                    self._ltab_max, self._sedge, self.group_kind,
@@ -941,12 +948,16 @@ class CompiledSPN:
                    self._mrow, self._erow, self.node_grp, V, *ws,
                    arg, reach, out, leaf_of, val, flag, counts)
         counts = counts.sum(axis=0)[: self._weights.size] if do_counts else None
+        if not fill:
+            out = leaf_of = None
         redo = np.flatnonzero(flag)
         if redo.size:
             Xr = np.ascontiguousarray(Xc[redo])
             o2, lo2, v2, c2 = self._mpe_call(Xr, self._leaf_lp(Xr, maxmode), maxmode, weighted,
-                                             do_counts, 1)
-            out[redo], leaf_of[redo], val[redo] = o2, lo2, v2
+                                             do_counts, fill, 1)
+            val[redo] = v2
+            if fill:
+                out[redo], leaf_of[redo] = o2, lo2
             if do_counts:
                 counts += c2
         return out, leaf_of, val, counts
@@ -1285,7 +1296,8 @@ class CompiledSPN:
             raise ValueError(f"upward: expected 'max' or 'sum', got {upward!r}")
         self._check_method(method)
         Xf = self.check_data(X)
-        _, _, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True, method)
+        _, _, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True, method,
+                                           fill=False)
         return counts, float(val.sum())
 
     def hard_em_statistics(self, X: Any, upward: str = "sum", weighted: bool = True,
@@ -1301,7 +1313,7 @@ class CompiledSPN:
             raise ValueError(f"upward: expected 'max' or 'sum', got {upward!r}")
         Xf = self.check_data(X)
         _, leaf_of, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True,
-                                                 "scaled")
+                                                 "scaled", fill=bool(leaves))
         resp = None
         if leaves:
             resp = np.zeros((Xf.shape[0], max(self._num_generic, 1)))

@@ -16,16 +16,16 @@ from .walk import sweep_down
 
 @njit_serial
 def down_chunk(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X, out,
-               leaf_of, R, live, counts_row, sedge, do_counts, val, out_flag):
+               leaf_of, R, live, counts_row, sedge, do_counts, fill, val, out_flag):
     """Downward selection of the rows r0..r0+nb of a chunk (skips flagged / zero rows)."""
     for b in range(nb):
         row = r0 + b
         live[b] = 0 if (out_flag[row] != 0 or val[row] == -np.inf) else 1
     sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, None,
-               None, 0, 0, X, out, leaf_of, R, live, counts_row, sedge, do_counts)
+               None, 0, 0, X, out, leaf_of, R, live, counts_row, sedge, do_counts, fill)
 
 
-def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, logw, wlin,
+def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr, ch, logw, wlin,
                leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, sedge, gkind,
                gstart, gin_ptr, gin,
                bend, egrp, mrow, erow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
@@ -34,6 +34,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, l
 
     ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
     ``out_flag`` is set is skipped (no completion, no counts): redo it with method 1.
+    Without ``fill`` (counts only) ``out`` and ``leaf_of`` are not touched (may be dummies).
     """
     n = X.shape[0]
     T = WS_ARG.shape[0]
@@ -61,7 +62,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, kind, ptr, ch, l
                     val[r0 + b] = V[root, b]
                     out_flag[r0 + b] = 0
             down_chunk(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X,
-                       out, leaf_of, R, live, counts[t], sedge, do_counts, val, out_flag)
+                       out, leaf_of, R, live, counts[t], sedge, do_counts, fill, val, out_flag)
 
 
 mpe_kernel = njit_parallel(_mpe_kernel)

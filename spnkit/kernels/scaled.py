@@ -126,6 +126,19 @@ def _track_row(xr, j, nb, best, arg):
 
 
 @njit_serial
+def _track_weighted(xr, w, j, nb, best, arg):
+    """Running argmax of ``w * xr`` over one sum's children (child ``j``; the first
+    maximum is kept). Its own function: written inline in the block loop, LLVM did not
+    vectorise it (weighted hard EM 1.4x slower)."""
+    jj = np.int32(j)
+    for b in range(nb):
+        x = w * xr[b]
+        better = x > best[b]
+        best[b] = x if better else best[b]
+        arg[b] = jj if better else arg[b]
+
+
+@njit_serial
 def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg):
     """Running argmax: child ``j`` = M[a0] * M[a1] (and, if ``b0 >= 0``, child ``j + 1``
     = M[b0] * M[b1]), the products the block's accumulation computes."""
@@ -530,29 +543,21 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         for k in range(k4, K):
                             w = wlin[e0 + k * C + j]
                             if per_sum:
-                                # branch-free best-child tracking; loops with at most two
-                                # written rows (more and LLVM gives up vectorising)
-                                jj = np.int32(j)
-                                if maxmode and weighted:
+                                # branch-free best-child tracking by w_c S_c, in loops with
+                                # at most two written rows (more and LLVM gives up
+                                # vectorising)
+                                if maxmode:
                                     # the best child is the one giving the maximum
+                                    jj = np.int32(j)
                                     for b in range(nb):
                                         t = w * xr[b]
                                         better = t > A0[k, b]
                                         A0[k, b] = t if better else A0[k, b]
                                         AI[k, b] = jj if better else AI[k, b]
                                 else:
-                                    if maxmode:
-                                        for b in range(nb):
-                                            A0[k, b] = max(A0[k, b], w * xr[b])
-                                    else:
-                                        for b in range(nb):
-                                            A0[k, b] += w * xr[b]
-                                    wc = w if weighted else 1.0
                                     for b in range(nb):
-                                        cr = wc * xr[b]
-                                        better = cr > A1[k, b]
-                                        A1[k, b] = cr if better else A1[k, b]
-                                        AI[k, b] = jj if better else AI[k, b]
+                                        A0[k, b] += w * xr[b]
+                                    _track_weighted(xr, w, j, nb, A1[k], AI[k])
                             elif maxmode:
                                 for b in range(nb):
                                     A0[k, b] = max(A0[k, b], w * xr[b])

@@ -65,7 +65,7 @@ def _draw_child(m, b, ptr, ch, logw, V, seed, row_id):
 
 @njit_serial
 def _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, logw, V,
-              seed, row0, X, out, leaf_of, S, counts_row, sedge, do_counts):
+              seed, row0, X, out, leaf_of, S, counts_row, sedge, do_counts, fill):
     """One row: a depth-first walk of its tree (only the tree is visited); ``S`` is the
     stack (as uint64); the same choices as the batched pass."""
     S[0] = N - 1
@@ -87,6 +87,8 @@ def _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg
             top += 1
             if do_counts:
                 counts_row[sedge[e]] += 1.0
+        elif not fill:
+            continue
         elif k == 0:
             if X[r0, leaf_var[m]] < 0.0:
                 out[r0, leaf_var[m]] = leaf_state[m]
@@ -96,16 +98,18 @@ def _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg
 
 @njit_serial
 def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, logw, V,
-               seed, row0, X, out, leaf_of, R, live, counts_row, sedge, do_counts):
+               seed, row0, X, out, leaf_of, R, live, counts_row, sedge, do_counts, fill):
     """Induced trees of the rows r0..r0+nb (nb <= 64) of ``X`` whose ``live[b]`` is 1
     (see the module). ``R``: (>= num_nodes,) uint64 scratch, bit b of ``R[node]`` = row
-    b reaches the node (one row: the stack of :func:`_walk_one`); draws are keyed by the row id ``row0 + r0 + b``;
-    ``do_counts`` adds 1 per row to every chosen sum edge."""
+    b reaches the node (one row: the stack of :func:`_walk_one`); draws are keyed by the
+    row id ``row0 + r0 + b``; ``do_counts`` adds 1 per row to every chosen sum edge;
+    ``fill`` writes the reached leaves into ``out`` / ``leaf_of`` (else they are not
+    touched: counts only)."""
     N = kind.shape[0]
     if nb == 1:
         if live[0] != 0:
             _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, logw,
-                      V, seed, row0, X, out, leaf_of, R, counts_row, sedge, do_counts)
+                      V, seed, row0, X, out, leaf_of, R, counts_row, sedge, do_counts, fill)
         return
     one = np.uint64(1)
     for n in range(N):
@@ -123,6 +127,8 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
         if k == 3:
             for e in range(ptr[m], ptr[m + 1]):
                 R[ch[e]] |= bits
+            continue
+        if k != 2 and not fill:
             continue
         e0 = ptr[m]
         sp = sum_pos[m]

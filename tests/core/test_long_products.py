@@ -39,10 +39,11 @@ def no_redo(monkeypatch):
         monkeypatch.setattr(sk.CompiledSPN, name, refuse(name, getattr(sk.CompiledSPN, name)))
     mpe_call = sk.CompiledSPN._mpe_call
 
-    def mpe(self, Xc, LP, maxmode, weighted, do_counts, method_code):
-        assert method_code == 0 or id(self) not in watched, \
+    def mpe(self, Xc, *a):
+        # (the last argument is the path: 0 scaled, 1 the log-space redo)
+        assert a[-1] == 0 or id(self) not in watched, \
             f"_mpe_call: {Xc.shape[0]} rows redone on the log-space path"
-        return mpe_call(self, Xc, LP, maxmode, weighted, do_counts, method_code)
+        return mpe_call(self, Xc, *a)
 
     monkeypatch.setattr(sk.CompiledSPN, "_mpe_call", mpe)
 
