@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from . import _numba_config
+from .kernels.checks import to_float_checked, to_float_checked_serial
 from .kernels.downward import mpe_kernel, mpe_kernel_serial
 from .kernels.flow import scaled_flow_kernel, scaled_flow_kernel_serial
 from .kernels.logspace import (
@@ -97,6 +98,10 @@ ROWS_PER_CALL = 16384
 #: batch columns of a node-major chunk buffer
 SCALED_CHUNK = 64
 LOG_CHUNK = 16
+#: input dtypes ``check_data`` converts and checks in one pass (others: a float64 copy first)
+_CHECK_DTYPES = tuple(np.dtype(t) for t in (np.int64, np.int32, np.float64, np.float32))
+#: inputs with at least this many entries are checked in parallel
+_PARALLEL_CHECK_MIN = 1 << 16
 # (the downward pass takes at most walk.MAX_ROWS rows per chunk)
 assert max(SCALED_CHUNK, LOG_CHUNK) <= WALK_MAX_ROWS
 
@@ -714,15 +719,27 @@ class CompiledSPN:
             raise ValueError(
                 f"{what}: expected {self.num_vars} columns (one per variable), got {A.shape[1]}"
             )
-        Xf = np.array(A, dtype=np.float64, order="C", copy=True)
+        if A.dtype not in _CHECK_DTYPES:
+            A = np.array(A, dtype=np.float64, order="C")
+            Xf = A  # converted in place below
+        else:
+            A = np.ascontiguousarray(A)
+            Xf = np.empty(A.shape, dtype=np.float64)
+        # one pass: convert and check the categorical states (parallel for large inputs)
+        big = A.size >= _PARALLEL_CHECK_MIN and _numba_config.num_threads() > 1
+        kern = to_float_checked if big else to_float_checked_serial
+        if A.shape[0] == 0 or kern(A, self._state_limit, Xf):
+            return Xf
+        self._raise_data_error(A, Xf, what)
+        raise ValueError(f"{what}: invalid categorical states")  # pragma: no cover
+
+    def _raise_data_error(self, A: np.ndarray, Xf: np.ndarray, what: str) -> None:
+        """Raise the error naming the first bad categorical entry of ``Xf`` (= ``A``)."""
         cat = np.flatnonzero(self.var_kinds == VAR_CATEGORICAL)
-        if cat.size and Xf.shape[0]:
+        if cat.size:
             C = Xf if cat.size == Xf.shape[1] else Xf[:, cat]
             integral = A.dtype.kind in "biu"
             K = self.num_states[cat][None, :]
-            # fast path: integer input whose per-column range is valid needs no more checks
-            if integral and not ((C.min(axis=0) < -1).any() or (C.max(axis=0) >= K[0]).any()):
-                return Xf
             bad = np.isnan(C) if not integral else np.zeros((1, 1), dtype=bool)
             if bad.any():
                 r, c = np.argwhere(bad)[0]
@@ -744,7 +761,15 @@ class CompiledSPN:
                     f"{what}: column {cat[c]} (row {r}) holds state {C[r, c]:g}, expected "
                     f"a state in [0, {int(K[0, c])}) or -1 for missing"
                 )
-        return Xf
+
+    @property
+    def _state_limit(self) -> np.ndarray:
+        """Per variable: its number of states if categorical (checked), else -2."""
+        lim = self.__dict__.get("_state_limit_cache")
+        if lim is None:
+            lim = np.where(self.var_kinds == VAR_CATEGORICAL, self.num_states, -2)
+            self.__dict__["_state_limit_cache"] = lim = lim.astype(np.int64)
+        return lim
 
     # ------------------------------------------------------------------ internals
     def leaf_log_values(self, X: np.ndarray, maxmode: bool = False) -> np.ndarray:
@@ -821,6 +846,16 @@ class CompiledSPN:
         self._tls = threading.local()
 
     def _scaled_ws(self, T: int, B: int):
+        """The scaled upward pass's work buffers for T threads x B columns (this thread's;
+        the last tuple is kept, so a run of same-size calls costs one lookup)."""
+        last = getattr(self._tls, "scaled_ws", None)
+        if last is not None and last[0] == (T, B):
+            return last[1]
+        ws = self._new_scaled_ws(T, B)
+        self._tls.scaled_ws = ((T, B), ws)
+        return ws
+
+    def _new_scaled_ws(self, T: int, B: int):
         G, nv = self.num_groups, max(self.num_vars, 1)
         return (self._workspace("M", (T, self._num_rows, B), np.float32),
                 self._workspace("SC", (T, G, B), np.int64),
