@@ -133,6 +133,8 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
         e0 = ptr[m]
         sp = sum_pos[m]
         var = leaf_var[m]
+        # a sum's edges are consecutive sum edges: edge e is sum edge s0 + e
+        s0 = sedge[e0] - e0 if (k == 2 and do_counts) else 0
         while bits != 0:
             low = bits & (~bits + one)
             bits ^= low
@@ -144,7 +146,7 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
                     e = _draw_child(m, b, ptr, ch, logw, V, seed, row0 + r0 + b)
                 R[ch[e]] |= low
                 if do_counts:
-                    counts_row[sedge[e]] += 1.0
+                    counts_row[s0 + e] += 1.0
             elif k == 0:
                 if X[r0 + b, var] < 0.0:
                     out[r0 + b, var] = leaf_state[m]
