@@ -489,8 +489,7 @@ class CompiledSPN:
         # kernel evaluates it (wlin[E + node], see kernels.scaled.weight_sums)
         wlin = np.ones(E + self.num_nodes, dtype=np.float32)
         wlin[self.sum_edge_pos] = self._weights
-        weight_sums(self.child_ptr, self.child_idx, self.kind, self._mrow, self.node_grp,
-                    self._gin_ptr, wlin)
+        weight_sums(self.child_ptr, self.kind, wlin)
         self.log_weights = logw
         self._wlin = wlin
 

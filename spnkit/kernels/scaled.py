@@ -611,42 +611,27 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
 
 
 @numba.njit(cache=CACHE, nogil=True)
-def _is_pair(ptr, ch, mrow, e):
-    """Edges e, e+1 go to two virtual 2-factor products (the kernel's pair step)."""
-    c = ch[e]
-    d = ch[e + 1]
-    return (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
-            and ptr[d + 1] - ptr[d] == 2)
-
-
-@numba.njit(cache=CACHE, nogil=True)
-def weight_sums(ptr, ch, kind, mrow, node_grp, gin_ptr, wlin):
+def weight_sums(ptr, kind, wlin):
     """``wlin[E + n]`` = sum node n's weight sum as the batch loop of
-    :func:`scaled_up_chunk` evaluates it in sum mode: float32 adds in its order (pair
-    steps add both edges in turn); wide sums add float32 partial sums of
-    ACC32_MAX_CHILDREN children in float64. No fastmath: the order must not change."""
+    :func:`scaled_up_chunk` evaluates it in sum mode: float32 adds edge by edge in its
+    order (a pair step adds its two edges in turn, the same two roundings); wide sums
+    add float32 partial sums of ACC32_MAX_CHILDREN children in float64 (a pair step
+    never straddles a partial sum: pairs start at even children). No fastmath: the
+    order must not change."""
     E = ptr[ptr.shape[0] - 1]
     for n in range(ptr.shape[0] - 1):
         if kind[n] != 2:
             continue
-        g = node_grp[n]
-        pair_ok = gin_ptr[g + 1] - gin_ptr[g] == 1
         e0 = ptr[n]
         C = ptr[n + 1] - e0
         wide = C > ACC32_MAX_CHILDREN
         tot = 0.0
         part = np.float32(0.0)
-        j = 0
-        while j < C:
+        for j in range(C):
             if wide and j > 0 and j % ACC32_MAX_CHILDREN == 0:
                 tot += part
                 part = np.float32(0.0)
-            if pair_ok and j + 1 < C and j % 2 == 0 and _is_pair(ptr, ch, mrow, e0 + j):
-                part = (part + wlin[e0 + j]) + wlin[e0 + j + 1]
-                j += 2
-                continue
             part = part + wlin[e0 + j]
-            j += 1
         wlin[E + n] = np.float32(tot + part) if wide else part
 
 

@@ -118,3 +118,37 @@ def test_fully_missing_rows_exact_on_dense_blocks(seed, k):
     truth = net.log_likelihood(Xp, dtype="float64")
     for rows in (slice(None), slice(0, 1)):
         _check(net.log_likelihood(Xp[rows]), truth[rows])
+
+
+def _weight_sum_reference(w):
+    """The kernel's order, written out: float32 adds edge by edge; more than 16 children
+    add float32 partial sums of 16 in float64."""
+    if len(w) <= 16:
+        part = np.float32(0.0)
+        for x in w:
+            part = np.float32(part + np.float32(x))
+        return part
+    tot = 0.0
+    for i in range(0, len(w), 16):
+        part = np.float32(0.0)
+        for x in w[i:i + 16]:
+            part = np.float32(part + np.float32(x))
+        tot += float(part)
+    return np.float32(tot)
+
+
+@given(seeds)
+def test_weight_sums_follow_the_kernel_order(seed):
+    """The stored weight sums (what a marginalised sum is compared with) are the float32
+    sums in the kernel's order, bit for bit, on random networks and a wide sum."""
+    rng = rng_of(seed)
+    root = random_spn(rng, num_vars=6, depth=3, max_children=20)
+    kids = [sk.Product([sk.Indicator(0, a, 7), sk.Indicator(1, b, 7)])
+            for a in range(7) for b in range(7)]
+    w = rng.uniform(0.01, 1.0, len(kids))
+    wide = sk.Sum(kids, w / w.sum())
+    for net in (sk.compile(root), sk.compile(wide)):
+        E = net.child_idx.shape[0]
+        for i, n in enumerate(net.sum_nodes):
+            w = np.asarray(net.weights[net.sum_edge_ptr[i]:net.sum_edge_ptr[i + 1]])
+            assert net._wlin[E + n] == _weight_sum_reference(w)
