@@ -129,7 +129,9 @@ def _track_row(xr, j, nb, best, arg):
 def _track_weighted(xr, w, j, nb, best, arg):
     """Running argmax of ``w * xr`` over one sum's children (child ``j``; the first
     maximum is kept). Its own function: written inline in the block loop, LLVM did not
-    vectorise it (weighted hard EM 1.4x slower)."""
+    vectorise it (weighted hard EM 1.4x slower). Keep it called from this one place:
+    calling it, or an identical copy (LLVM merges them), from the max-mode loop too made
+    weighted hard EM and batched MPE ~1.7x slower."""
     jj = np.int32(j)
     for b in range(nb):
         x = w * xr[b]
