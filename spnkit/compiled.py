@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from . import _numba_config
+from .kernels.checks import to_float_checked, to_float_checked_serial
 from .kernels.downward import mpe_kernel, mpe_kernel_serial
 from .kernels.flow import scaled_flow_kernel, scaled_flow_kernel_serial
 from .kernels.logspace import (
@@ -96,7 +97,15 @@ _DTYPES = {"float32": "scaled", "float64": "log"}
 ROWS_PER_CALL = 16384
 #: batch columns of a node-major chunk buffer
 SCALED_CHUNK = 64
+#: chunk columns of the queries that are one scaled upward pass (log_likelihood,
+#: log_max_product, node_log_values): wider chunks spread the per-chunk cost of the
+#: layout over more rows (B=1024 on the DGSM network: ~15 % faster than 64)
+UPWARD_CHUNK = 128
 LOG_CHUNK = 16
+#: input dtypes ``check_data`` converts and checks in one pass (others: a float64 copy first)
+_CHECK_DTYPES = tuple(np.dtype(t) for t in (np.int64, np.int32, np.float64, np.float32))
+#: inputs with at least this many entries are checked in parallel
+_PARALLEL_CHECK_MIN = 1 << 16
 # (the downward pass takes at most walk.MAX_ROWS rows per chunk)
 assert max(SCALED_CHUNK, LOG_CHUNK) <= WALK_MAX_ROWS
 
@@ -362,6 +371,7 @@ class CompiledSPN:
             self.num_states[v] = k
         #: what CheckedData rows must match to skip the checks
         self._data_sig = (nv, self.var_kinds.tobytes(), self.num_states.tobytes())
+        self._state_limit_cache = self._state_limits()
         self.report = report
         self.layout = Layout(
             kind=kind, child_ptr=ptr, child_idx=child_idx, leaf_var=leaf_var,
@@ -479,8 +489,7 @@ class CompiledSPN:
         # kernel evaluates it (wlin[E + node], see kernels.scaled.weight_sums)
         wlin = np.ones(E + self.num_nodes, dtype=np.float32)
         wlin[self.sum_edge_pos] = self._weights
-        weight_sums(self.child_ptr, self.child_idx, self.kind, self._mrow, self.node_grp,
-                    self._gin_ptr, wlin)
+        weight_sums(self.child_ptr, self.kind, wlin)
         self.log_weights = logw
         self._wlin = wlin
 
@@ -714,15 +723,27 @@ class CompiledSPN:
             raise ValueError(
                 f"{what}: expected {self.num_vars} columns (one per variable), got {A.shape[1]}"
             )
-        Xf = np.array(A, dtype=np.float64, order="C", copy=True)
+        if A.dtype not in _CHECK_DTYPES:
+            A = np.array(A, dtype=np.float64, order="C")
+            Xf = A  # converted in place below
+        else:
+            A = np.ascontiguousarray(A)
+            Xf = np.empty(A.shape, dtype=np.float64)
+        # one pass: convert and check the categorical states (parallel for large inputs)
+        big = A.size >= _PARALLEL_CHECK_MIN and _numba_config.num_threads() > 1
+        kern = to_float_checked if big else to_float_checked_serial
+        if A.shape[0] == 0 or kern(A, self._state_limit, Xf):
+            return Xf
+        self._raise_data_error(A, Xf, what)
+        raise ValueError(f"{what}: invalid categorical states")  # pragma: no cover
+
+    def _raise_data_error(self, A: np.ndarray, Xf: np.ndarray, what: str) -> None:
+        """Raise the error naming the first bad categorical entry of ``Xf`` (= ``A``)."""
         cat = np.flatnonzero(self.var_kinds == VAR_CATEGORICAL)
-        if cat.size and Xf.shape[0]:
+        if cat.size:
             C = Xf if cat.size == Xf.shape[1] else Xf[:, cat]
             integral = A.dtype.kind in "biu"
             K = self.num_states[cat][None, :]
-            # fast path: integer input whose per-column range is valid needs no more checks
-            if integral and not ((C.min(axis=0) < -1).any() or (C.max(axis=0) >= K[0]).any()):
-                return Xf
             bad = np.isnan(C) if not integral else np.zeros((1, 1), dtype=bool)
             if bad.any():
                 r, c = np.argwhere(bad)[0]
@@ -744,7 +765,17 @@ class CompiledSPN:
                     f"{what}: column {cat[c]} (row {r}) holds state {C[r, c]:g}, expected "
                     f"a state in [0, {int(K[0, c])}) or -1 for missing"
                 )
-        return Xf
+
+    def _state_limits(self) -> np.ndarray:
+        """Per variable: its number of states if categorical (checked), else -2."""
+        return np.where(self.var_kinds == VAR_CATEGORICAL, self.num_states, -2).astype(np.int64)
+
+    @property
+    def _state_limit(self) -> np.ndarray:
+        lim = self.__dict__.get("_state_limit_cache")
+        if lim is None:  # a network pickled before the cache existed
+            lim = self.__dict__["_state_limit_cache"] = self._state_limits()
+        return lim
 
     # ------------------------------------------------------------------ internals
     def leaf_log_values(self, X: np.ndarray, maxmode: bool = False) -> np.ndarray:
@@ -783,11 +814,20 @@ class CompiledSPN:
         return LP
 
     def _threads_and_chunk(self, n: int, cap: int) -> tuple[int, int]:
-        """(threads, chunk columns); one thread when the batch fits in one chunk."""
+        """(threads, chunk columns); one thread when the batch fits in one chunk.
+
+        Every thread gets the same number of chunks (thread t takes chunks t, t + T,
+        ...), of about equal size: n = 200 rows on 2 threads with ``cap`` 64 are 4 chunks
+        of 50, not 64, 64, 64, 8 (128 rows for one thread, 72 for the other). Sizes
+        above 16 are rounded up to a multiple of 16 (whole float32 vectors).
+        """
         T = max(1, _numba_config.num_threads())
-        B = max(1, min(cap, -(-n // T)))
-        if -(-n // B) <= 1 or T == 1:
+        if T == 1 or n <= 1:
             return 1, max(1, min(cap, n))
+        per_thread = -(-n // (T * cap))  # chunks per thread
+        B = -(-n // (T * per_thread))
+        if B > 16:
+            B = min(cap, -(-B // 16) * 16)
         return T, B
 
     @staticmethod
@@ -821,6 +861,16 @@ class CompiledSPN:
         self._tls = threading.local()
 
     def _scaled_ws(self, T: int, B: int):
+        """The scaled upward pass's work buffers for T threads x B columns (this thread's;
+        the last tuple is kept, so a run of same-size calls costs one lookup)."""
+        last = getattr(self._tls, "scaled_ws", None)
+        if last is not None and last[0] == (T, B):
+            return last[1]
+        ws = self._new_scaled_ws(T, B)
+        self._tls.scaled_ws = ((T, B), ws)
+        return ws
+
+    def _new_scaled_ws(self, T: int, B: int):
         G, nv = self.num_groups, max(self.num_vars, 1)
         return (self._workspace("M", (T, self._num_rows, B), np.float32),
                 self._workspace("SC", (T, G, B), np.int64),
@@ -857,7 +907,7 @@ class CompiledSPN:
             LP = self._leaf_lp(Xc, maxmode, scaled=method == "scaled")
             o = out[s:s + Xc.shape[0]]
             if method == "scaled":
-                T, B = self._threads_and_chunk(Xc.shape[0], SCALED_CHUNK)
+                T, B = self._threads_and_chunk(Xc.shape[0], UPWARD_CHUNK)
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
                 kern = self._kernel(scaled_ll_kernel, scaled_ll_kernel_serial, T)
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
@@ -887,37 +937,44 @@ class CompiledSPN:
         return out
 
     def _mpe_pass(self, Xf: np.ndarray, maxmode: bool, weighted: bool, do_counts: bool,
-                  method: str):
+                  method: str, fill: bool = True):
         """Upward + downward selection. Returns (X_out, leaf_of, val, counts).
 
-        ``counts`` is None unless ``do_counts`` (saves zeroing one float per edge).
+        ``counts`` is None unless ``do_counts`` (saves zeroing one float per edge);
+        ``X_out`` and ``leaf_of`` are None unless ``fill`` (counts only: no copy of the
+        data, no write per reached leaf).
         """
         n = Xf.shape[0]
         scaled = method == "scaled"
         if n <= ROWS_PER_CALL:
             LP = self._leaf_lp(Xf, maxmode, scaled)
-            return self._mpe_call(Xf, LP, maxmode, weighted, do_counts,
+            return self._mpe_call(Xf, LP, maxmode, weighted, do_counts, fill,
                                   0 if method == "scaled" else 1)
-        out = Xf.copy()
-        leaf_of = np.full((n, max(self.num_vars, 1)), -1, dtype=np.int32)
+        out = Xf.copy() if fill else None
+        leaf_of = np.full((n, max(self.num_vars, 1)), -1, dtype=np.int32) if fill else None
         val = np.empty(n, dtype=np.float64)
         counts = np.zeros(self._weights.size, dtype=np.float64) if do_counts else None
         for s in range(0, n, ROWS_PER_CALL):
             sl = slice(s, min(n, s + ROWS_PER_CALL))
             Xc = Xf[sl]
             LP = self._leaf_lp(Xc, maxmode, scaled)
-            o, lo, v, c = self._mpe_call(Xc, LP, maxmode, weighted, do_counts,
+            o, lo, v, c = self._mpe_call(Xc, LP, maxmode, weighted, do_counts, fill,
                                          0 if method == "scaled" else 1)
-            out[sl], leaf_of[sl], val[sl] = o, lo, v
+            val[sl] = v
+            if fill:
+                out[sl], leaf_of[sl] = o, lo
             if do_counts:
                 counts += c
         return out, leaf_of, val, counts
 
-    def _mpe_call(self, Xc, LP, maxmode, weighted, do_counts, method_code):
+    def _mpe_call(self, Xc, LP, maxmode, weighted, do_counts, fill, method_code):
         nr = Xc.shape[0]
         T, B = self._threads_and_chunk(nr, SCALED_CHUNK if method_code == 0 else LOG_CHUNK)
-        out = Xc.copy()
-        leaf_of = np.full((nr, max(self.num_vars, 1)), -1, dtype=np.int32)
+        if fill:
+            out = Xc.copy()
+            leaf_of = np.full((nr, max(self.num_vars, 1)), -1, dtype=np.int32)
+        else:
+            out, leaf_of = np.zeros((1, 1)), np.zeros((1, 1), dtype=np.int32)
         val = np.empty(nr, dtype=np.float64)
         flag = np.zeros(nr, dtype=np.int32)
         counts = np.zeros((T, max(self._weights.size, 1) if do_counts else 1), dtype=np.float64)
@@ -933,7 +990,7 @@ class CompiledSPN:
         arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
         reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
         kern = self._kernel(mpe_kernel, mpe_kernel_serial, T)
-        kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, self.kind,
+        kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, fill, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
                    self.leaf_state, self.leaf_col, self._sum_pos, self._gtab, self._ltab,
                    self._ltab_max, self._sedge, self.group_kind,
@@ -941,12 +998,16 @@ class CompiledSPN:
                    self._mrow, self._erow, self.node_grp, V, *ws,
                    arg, reach, out, leaf_of, val, flag, counts)
         counts = counts.sum(axis=0)[: self._weights.size] if do_counts else None
+        if not fill:
+            out = leaf_of = None
         redo = np.flatnonzero(flag)
         if redo.size:
             Xr = np.ascontiguousarray(Xc[redo])
             o2, lo2, v2, c2 = self._mpe_call(Xr, self._leaf_lp(Xr, maxmode), maxmode, weighted,
-                                             do_counts, 1)
-            out[redo], leaf_of[redo], val[redo] = o2, lo2, v2
+                                             do_counts, fill, 1)
+            val[redo] = v2
+            if fill:
+                out[redo], leaf_of[redo] = o2, lo2
             if do_counts:
                 counts += c2
         return out, leaf_of, val, counts
@@ -1019,7 +1080,7 @@ class CompiledSPN:
             LP = self._leaf_lp(Xc, False, scaled=method == "scaled")
             o = np.empty((Xc.shape[0], idx.size), dtype=np.float64)
             if method == "scaled":
-                T, B = self._threads_and_chunk(Xc.shape[0], SCALED_CHUNK)
+                T, B = self._threads_and_chunk(Xc.shape[0], UPWARD_CHUNK)
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
                 kern = self._kernel(scaled_nodes_kernel, scaled_nodes_kernel_serial, T)
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin,
@@ -1285,7 +1346,8 @@ class CompiledSPN:
             raise ValueError(f"upward: expected 'max' or 'sum', got {upward!r}")
         self._check_method(method)
         Xf = self.check_data(X)
-        _, _, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True, method)
+        _, _, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True, method,
+                                           fill=False)
         return counts, float(val.sum())
 
     def hard_em_statistics(self, X: Any, upward: str = "sum", weighted: bool = True,
@@ -1301,7 +1363,7 @@ class CompiledSPN:
             raise ValueError(f"upward: expected 'max' or 'sum', got {upward!r}")
         Xf = self.check_data(X)
         _, leaf_of, val, counts = self._mpe_pass(Xf, upward == "max", bool(weighted), True,
-                                                 "scaled")
+                                                 "scaled", fill=bool(leaves))
         resp = None
         if leaves:
             resp = np.zeros((Xf.shape[0], max(self._num_generic, 1)))

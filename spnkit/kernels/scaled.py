@@ -126,6 +126,21 @@ def _track_row(xr, j, nb, best, arg):
 
 
 @njit_serial
+def _track_weighted(xr, w, j, nb, best, arg):
+    """Running argmax of ``w * xr`` over one sum's children (child ``j``; the first
+    maximum is kept). Its own function: written inline in the block loop, LLVM did not
+    vectorise it (weighted hard EM 1.4x slower). Keep it called from this one place:
+    calling it, or an identical copy (LLVM merges them), from the max-mode loop too made
+    weighted hard EM and batched MPE ~1.7x slower."""
+    jj = np.int32(j)
+    for b in range(nb):
+        x = w * xr[b]
+        better = x > best[b]
+        best[b] = x if better else best[b]
+        arg[b] = jj if better else arg[b]
+
+
+@njit_serial
 def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg):
     """Running argmax: child ``j`` = M[a0] * M[a1] (and, if ``b0 >= 0``, child ``j + 1``
     = M[b0] * M[b1]), the products the block's accumulation computes."""
@@ -530,29 +545,21 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         for k in range(k4, K):
                             w = wlin[e0 + k * C + j]
                             if per_sum:
-                                # branch-free best-child tracking; loops with at most two
-                                # written rows (more and LLVM gives up vectorising)
-                                jj = np.int32(j)
-                                if maxmode and weighted:
+                                # branch-free best-child tracking by w_c S_c, in loops with
+                                # at most two written rows (more and LLVM gives up
+                                # vectorising)
+                                if maxmode:
                                     # the best child is the one giving the maximum
+                                    jj = np.int32(j)
                                     for b in range(nb):
                                         t = w * xr[b]
                                         better = t > A0[k, b]
                                         A0[k, b] = t if better else A0[k, b]
                                         AI[k, b] = jj if better else AI[k, b]
                                 else:
-                                    if maxmode:
-                                        for b in range(nb):
-                                            A0[k, b] = max(A0[k, b], w * xr[b])
-                                    else:
-                                        for b in range(nb):
-                                            A0[k, b] += w * xr[b]
-                                    wc = w if weighted else 1.0
                                     for b in range(nb):
-                                        cr = wc * xr[b]
-                                        better = cr > A1[k, b]
-                                        A1[k, b] = cr if better else A1[k, b]
-                                        AI[k, b] = jj if better else AI[k, b]
+                                        A0[k, b] += w * xr[b]
+                                    _track_weighted(xr, w, j, nb, A1[k], AI[k])
                             elif maxmode:
                                 for b in range(nb):
                                     A0[k, b] = max(A0[k, b], w * xr[b])
@@ -606,42 +613,27 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
 
 
 @numba.njit(cache=CACHE, nogil=True)
-def _is_pair(ptr, ch, mrow, e):
-    """Edges e, e+1 go to two virtual 2-factor products (the kernel's pair step)."""
-    c = ch[e]
-    d = ch[e + 1]
-    return (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
-            and ptr[d + 1] - ptr[d] == 2)
-
-
-@numba.njit(cache=CACHE, nogil=True)
-def weight_sums(ptr, ch, kind, mrow, node_grp, gin_ptr, wlin):
+def weight_sums(ptr, kind, wlin):
     """``wlin[E + n]`` = sum node n's weight sum as the batch loop of
-    :func:`scaled_up_chunk` evaluates it in sum mode: float32 adds in its order (pair
-    steps add both edges in turn); wide sums add float32 partial sums of
-    ACC32_MAX_CHILDREN children in float64. No fastmath: the order must not change."""
+    :func:`scaled_up_chunk` evaluates it in sum mode: float32 adds edge by edge in its
+    order (a pair step adds its two edges in turn, the same two roundings); wide sums
+    add float32 partial sums of ACC32_MAX_CHILDREN children in float64 (a pair step
+    never straddles a partial sum: pairs start at even children). No fastmath: the
+    order must not change."""
     E = ptr[ptr.shape[0] - 1]
     for n in range(ptr.shape[0] - 1):
         if kind[n] != 2:
             continue
-        g = node_grp[n]
-        pair_ok = gin_ptr[g + 1] - gin_ptr[g] == 1
         e0 = ptr[n]
         C = ptr[n + 1] - e0
         wide = C > ACC32_MAX_CHILDREN
         tot = 0.0
         part = np.float32(0.0)
-        j = 0
-        while j < C:
+        for j in range(C):
             if wide and j > 0 and j % ACC32_MAX_CHILDREN == 0:
                 tot += part
                 part = np.float32(0.0)
-            if pair_ok and j + 1 < C and j % 2 == 0 and _is_pair(ptr, ch, mrow, e0 + j):
-                part = (part + wlin[e0 + j]) + wlin[e0 + j + 1]
-                j += 2
-                continue
             part = part + wlin[e0 + j]
-            j += 1
         wlin[E + n] = np.float32(tot + part) if wide else part
 
 
