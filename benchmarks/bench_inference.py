@@ -189,24 +189,25 @@ def measure_spnkit(reps: int) -> dict[str, float]:
     return out
 
 
-def measure_torch(reps: int) -> dict[str, float] | str:
+def measure_torch(reps: int, threads: int | None = None) -> dict[str, float] | str:
     try:
         import torch
         from torch_spn import TorchLayeredSPN
     except Exception as exc:  # noqa: BLE001
         return f"not available ({type(exc).__name__}: {exc})"
-    torch.set_num_threads(numba.get_num_threads())  # the same thread count as spnkit
+    torch.set_num_threads(threads or numba.get_num_threads())  # spnkit's thread count
     root = build_dgsm_net()
     tnet = TorchLayeredSPN(root)
     X = random_grids(1024, seed=1)
-    ref = sk.compile(root).log_likelihood(X[:64])
-    got = tnet.log_likelihood(X[:64]).numpy()
-    err = float(np.max(np.abs(got - ref)))
-    out = {"max |torch - spnkit| log-lik": err}
+    out = {}
     for bs in (1, 64, 1024):
         xb = X[:bs]
         out[f"B={bs}"] = median_rate(lambda xb=xb: tnet.log_likelihood(xb), bs, reps)
-    return out
+    # the check runs after the timings: numba's worker threads, once started, compete
+    # with torch's for the cores (torch at B=1: ~900/s before an spnkit call, ~500/s after)
+    ref = sk.compile(root).log_likelihood(X[:64])
+    got = tnet.log_likelihood(X[:64]).numpy()
+    return {"max |torch - spnkit| log-lik": float(np.max(np.abs(got - ref))), **out}
 
 
 def _before(tree: str, reps: int) -> dict[str, float]:
@@ -216,6 +217,21 @@ def _before(tree: str, reps: int) -> dict[str, float]:
             "print(json.dumps(b.measure_spnkit(%d)))" % (str(HERE), reps))
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                        check=True, cwd=tree)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _torch_in_subprocess(reps: int) -> dict[str, float] | str:
+    """:func:`measure_torch` in its own process, with spnkit's thread count.
+
+    Numba's OpenMP worker threads, once started in a process (by any spnkit query or
+    ``numba.set_num_threads``), compete with torch's own OpenMP threads there: torch at
+    B=1 measured 63 samples/s after them against ~800/s in a process of its own
+    (2 threads, quiet machine). The child process never starts numba's pool; torch gets
+    the machine as a user running only torch would have it."""
+    code = ("import json, sys; sys.path.insert(0, %r); import bench_inference as b; "
+            "print(json.dumps(b.measure_torch(%d, threads=%d)))"
+            % (str(HERE), reps, numba.get_num_threads()))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -256,9 +272,10 @@ def main() -> None:
         warm = [subprocess_time(code, {}) for _ in range(3)]
         res["jit_cold_s"] = cold["first_ll"] + cold["first_mpe"]
         res["startup_cached_s"] = statistics.median(w["total"] for w in warm)
+    # torch first, in its own process, while no numba worker thread of this one runs yet
+    torch_res = _torch_in_subprocess(reps)
     before = _before(args.before, reps) if args.before else None
     after = measure_spnkit(reps)
-    torch_res = measure_torch(reps)
     res.update(spnkit=after, before=before, torch=torch_res)
     if args.spflow:
         res["spflow"] = spflow_bench(args.quick)
