@@ -44,6 +44,8 @@ from spnkit_dgsm.baselines.classify import run_classification_baselines
 from spnkit_dgsm.baselines.completion import make_view_masks
 from spnkit_dgsm.data import default_dataset
 from spnkit_dgsm.experiment import ProtocolOptions, dgsm_fold, floor_split
+from spnkit_dgsm.report import markdown_table
+from spnkit_dgsm.selection import MarginRow, margin_table
 
 DEV_SEED = 1
 #: the evaluation building's simulator seed: never used to choose anything
@@ -110,23 +112,15 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def margin_table(results: dict, baselines: dict[int, dict[str, float]]) -> str:
-    """DGSM's classification margin over the best baseline row, per building."""
-    out = ["| building (seed) | best baseline | its rate % | "
-           + " | ".join(f"{v} % (margin)" for v in results) + " |",
-           "|---|---|---|" + "---|" * len(results)]
-    margins: dict[str, list[float]] = {v: [] for v in results}
-    for seed, rows in baselines.items():
-        best = max(rows, key=rows.get)
-        cells = []
-        for v, per_seed in results.items():
-            rate = float(np.mean([r["cls"] for r in per_seed[seed]]))
-            margins[v].append(rate - rows[best])
-            cells.append(f"{rate:.1f} ({rate - rows[best]:+.1f})")
-        out.append(f"| {seed} | {best} | {rows[best]:.1f} | " + " | ".join(cells) + " |")
-    out.append("| mean | | | " + " | ".join(f"margin {np.mean(m):+.1f}" for m in margins.values())
-               + " |")
-    return "\n".join(out)
+def margin_rows(per_seed: dict[int, list[dict[str, float]]],
+                baselines: dict[int, dict[str, float]]) -> list[MarginRow]:
+    """One variant against the best baseline row of each building."""
+    out = []
+    for seed, rates in baselines.items():
+        best = max(rates, key=rates.get)
+        dgsm = float(np.mean([r["cls"] for r in per_seed[seed]]))
+        out.append(MarginRow(seed, best, rates[best], dgsm))
+    return out
 
 
 def table(results: dict[str, list[dict[str, float]]]) -> str:
@@ -172,9 +166,10 @@ def main(argv=None) -> int:
         pooled = {v: [r for s in seeds for r in results[v][s]] for v in variants}
         parts.append(f"All {len(seeds)} development buildings ({len(seeds) * a.folds} folds)."
                      f"\n\n{table(pooled)}\n")
-    if baselines:
-        parts.append("Classification margin over the best baseline row of each building."
-                     f"\n\n{margin_table(results, baselines)}\n")
+    for v in variants if baselines else ():
+        rows = margin_table(margin_rows(results[v], baselines))
+        parts.append(f"Classification margin of {v} over the best baseline row of each "
+                     f"building.\n\n{markdown_table(rows)}\n")
     md = "\n".join(parts) + f"\n{time.perf_counter() - t0:.0f} s in all.\n"
     print(md)
     with atomic_open(a.out, "w") as fh:

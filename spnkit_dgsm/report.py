@@ -19,7 +19,7 @@ from spnkit.io import atomic_open
 
 from .selection import DEV_BASELINES, margin_table, selection_table
 
-__all__ = ["draw_polar", "to_jsonable", "write_report"]
+__all__ = ["draw_polar", "markdown_table", "to_jsonable", "write_report"]
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
@@ -265,7 +265,7 @@ def _md_turned(summary: dict, tables: dict) -> list[str]:
     if "turned" not in tables:
         return []
     return ["## Turned frames (robustness)", _turned_text(summary), "",
-            _md_table(tables["turned"]), ""]
+            markdown_table(tables["turned"]), ""]
 
 
 _SELECTION_TEXT = (
@@ -281,7 +281,8 @@ _MARGIN_TEXT = (
     "above, the spread of its random initialisation):")
 
 
-def _md_table(rows: list[list[str]]) -> str:
+def markdown_table(rows: list[list[str]]) -> str:
+    """A Markdown table from rows of cells (header first)."""
     head = "| " + " | ".join(rows[0]) + " |"
     sep = "|" + "|".join("---" for _ in rows[0]) + "|"
     body = ["| " + " | ".join(r) + " |" for r in rows[1:]]
@@ -348,31 +349,31 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
         f"- total protocol time: {summary['seconds']:.0f} s",
         "",
         "## Semantic place classification",
-        _md_table(tables["classification"]),
+        markdown_table(tables["classification"]),
         "",
         "## Novelty detection",
-        _md_table(tables["novelty"]),
+        markdown_table(tables["novelty"]),
         "",
         "Thresholds for online use (chosen on training data only):",
         *thr,
         "",
         "## Completion of a masked 90-degree view",
-        _md_table(tables["completion"]),
+        markdown_table(tables["completion"]),
         "",
         *_md_turned(summary, tables),
         "## How DGSM() was chosen (development building only)",
         _SELECTION_TEXT,
         "",
-        _md_table(selection_table()),
+        markdown_table(selection_table()),
         "",
         f"Best baselines on the same folds: {DEV_BASELINES}.",
         "",
         _MARGIN_TEXT,
         "",
-        _md_table(margin_table()),
+        markdown_table(margin_table()),
         "",
         "## Per fold",
-        _md_table(fold_rows),
+        markdown_table(fold_rows),
         "",
         "## Timing of the DGSM queries",
         *online,

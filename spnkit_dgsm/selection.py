@@ -8,6 +8,7 @@ NAME,...`` reruns any of them. The evaluation building (seed 0) never entered a 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 __all__ = ["DevRow", "DEV_BASELINES", "DEV_MARGINS", "DEV_SELECTION", "MarginRow",
@@ -67,13 +68,14 @@ DEV_MARGINS: tuple[MarginRow, ...] = (
 )
 
 
-def margin_table() -> list[list[str]]:
-    """:data:`DEV_MARGINS` as table rows (header first, mean last), for the report."""
-    rows = [["building (seed)", "best baseline", "its class. %", "DGSM() class. %", "margin"]]
-    for r in DEV_MARGINS:
+def margin_table(margins: Sequence[MarginRow] = DEV_MARGINS) -> list[list[str]]:
+    """Margin rows (default: :data:`DEV_MARGINS`) as table rows, header first and the
+    mean margin last: for the report and for ``benchmarks/select_dgsm.py``."""
+    rows = [["building (seed)", "best baseline", "its class. %", "DGSM class. %", "margin"]]
+    for r in margins:
         rows.append([str(r.seed), r.best_baseline, f"{r.baseline:.1f}", f"{r.dgsm:.1f}",
                      f"{r.dgsm - r.baseline:+.1f}"])
-    mean = sum(r.dgsm - r.baseline for r in DEV_MARGINS) / len(DEV_MARGINS)
+    mean = sum(r.dgsm - r.baseline for r in margins) / len(margins)
     rows.append(["mean", "", "", "", f"{mean:+.1f}"])
     return rows
 

@@ -51,14 +51,18 @@ def test_development_seeds_exclude_the_evaluation_building():
             mod.parse_seeds(bad)
 
 
-def test_margin_table_takes_each_buildings_best_baseline():
+def test_margins_take_each_buildings_best_baseline():
+    from spnkit_dgsm.selection import MarginRow, margin_table
+
     mod = _select_dgsm()
-    results = {"mix12x6": {1: [{"cls": 86.0}, {"cls": 88.0}], 2: [{"cls": 84.0}]}}
+    per_seed = {1: [{"cls": 86.0}, {"cls": 88.0}], 2: [{"cls": 84.0}]}
     baselines = {1: {"svm": 85.0, "mlp": 86.5}, 2: {"svm": 84.5, "mlp": 80.0}}
-    lines = mod.margin_table(results, baselines).splitlines()
-    assert lines[2] == "| 1 | mlp | 86.5 | 87.0 (+0.5) |"
-    assert lines[3] == "| 2 | svm | 84.5 | 84.0 (-0.5) |"
-    assert lines[4] == "| mean | | | margin +0.0 |"
+    rows = mod.margin_rows(per_seed, baselines)
+    assert rows == [MarginRow(1, "mlp", 86.5, 87.0), MarginRow(2, "svm", 84.5, 84.0)]
+    table = margin_table(rows)
+    assert table[1] == ["1", "mlp", "86.5", "87.0", "+0.5"]
+    assert table[2] == ["2", "svm", "84.5", "84.0", "-0.5"]
+    assert table[3] == ["mean", "", "", "", "+0.0"]
 
 
 def test_margin_record_is_rendered_with_its_mean():
