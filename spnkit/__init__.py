@@ -30,7 +30,6 @@ from .tasks import Task
 __version__ = "0.1.0"
 
 __all__ = [
-    "purge_stale_numba_cache",
     "Bernoulli",
     "Categorical",
     "CheckedData",
@@ -52,6 +51,7 @@ __all__ = [
     "compile",
     "hookimpl",
     "load",
+    "purge_stale_numba_cache",
     "save",
     "topological_order",
     "validate",

@@ -371,7 +371,9 @@ class CompiledSPN:
             self.num_states[v] = k
         #: what CheckedData rows must match to skip the checks
         self._data_sig = (nv, self.var_kinds.tobytes(), self.num_states.tobytes())
-        self._state_limit_cache = self._state_limits()
+        #: per variable: its number of states if categorical (checked), else -2
+        self._state_limit = np.where(self.var_kinds == VAR_CATEGORICAL, self.num_states,
+                                     -2).astype(np.int64)
         self.report = report
         self.layout = Layout(
             kind=kind, child_ptr=ptr, child_idx=child_idx, leaf_var=leaf_var,
@@ -766,17 +768,6 @@ class CompiledSPN:
                     f"a state in [0, {int(K[0, c])}) or -1 for missing"
                 )
 
-    def _state_limits(self) -> np.ndarray:
-        """Per variable: its number of states if categorical (checked), else -2."""
-        return np.where(self.var_kinds == VAR_CATEGORICAL, self.num_states, -2).astype(np.int64)
-
-    @property
-    def _state_limit(self) -> np.ndarray:
-        lim = self.__dict__.get("_state_limit_cache")
-        if lim is None:  # a network pickled before the cache existed
-            lim = self.__dict__["_state_limit_cache"] = self._state_limits()
-        return lim
-
     # ------------------------------------------------------------------ internals
     def leaf_log_values(self, X: np.ndarray, maxmode: bool = False) -> np.ndarray:
         """(n, layout.num_generic) log values of the non-indicator leaves for checked
@@ -814,20 +805,22 @@ class CompiledSPN:
         return LP
 
     def _threads_and_chunk(self, n: int, cap: int) -> tuple[int, int]:
-        """(threads, chunk columns); one thread when the batch fits in one chunk.
+        """(threads, chunk columns): one thread on one core or for one row.
 
-        Every thread gets the same number of chunks (thread t takes chunks t, t + T,
-        ...), of about equal size: n = 200 rows on 2 threads with ``cap`` 64 are 4 chunks
-        of 50, not 64, 64, 64, 8 (128 rows for one thread, 72 for the other). Sizes
-        above 16 are rounded up to a multiple of 16 (whole float32 vectors).
+        Every thread gets the same number of chunks, of about equal size: n = 200 rows
+        on 2 threads with ``cap`` 64 are 4 chunks of 50, not 64, 64, 64, 8 (128 rows for
+        one thread, 72 for the other). A size is rounded up to a multiple of 16 (whole
+        float32 vectors) only where that keeps the number of chunks and the last chunk
+        stays within 16 rows of full.
         """
         T = max(1, _numba_config.num_threads())
         if T == 1 or n <= 1:
             return 1, max(1, min(cap, n))
-        per_thread = -(-n // (T * cap))  # chunks per thread
-        B = -(-n // (T * per_thread))
-        if B > 16:
-            B = min(cap, -(-B // 16) * 16)
+        chunks = T * -(-n // (T * cap))  # the same number per thread
+        B = -(-n // chunks)
+        aligned = min(cap, -(-B // 16) * 16)
+        if -(-n // aligned) == chunks and n - (chunks - 1) * aligned >= aligned - 16:
+            B = aligned
         return T, B
 
     @staticmethod

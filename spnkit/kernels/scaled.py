@@ -463,7 +463,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                             c0 = erow[f0]
                             c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
                             xr = prow
-                            if f1 - f0 == 2 and not multi and not per_sum and not maxmode:
+                            if f1 - f0 == 2 and pair_ok:
                                 fused = True
                             elif f1 - f0 == 2:
                                 if multi:

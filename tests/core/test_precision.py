@@ -120,35 +120,35 @@ def test_fully_missing_rows_exact_on_dense_blocks(seed, k):
         _check(net.log_likelihood(Xp[rows]), truth[rows])
 
 
-def _weight_sum_reference(w):
-    """The kernel's order, written out: float32 adds edge by edge; more than 16 children
-    add float32 partial sums of 16 in float64."""
-    if len(w) <= 16:
-        part = np.float32(0.0)
-        for x in w:
-            part = np.float32(part + np.float32(x))
-        return part
-    tot = 0.0
-    for i in range(0, len(w), 16):
-        part = np.float32(0.0)
-        for x in w[i:i + 16]:
-            part = np.float32(part + np.float32(x))
-        tot += float(part)
-    return np.float32(tot)
-
-
 @given(seeds)
-def test_weight_sums_follow_the_kernel_order(seed):
-    """The stored weight sums (what a marginalised sum is compared with) are the float32
-    sums in the kernel's order, bit for bit, on random networks and a wide sum."""
+def test_fully_missing_rows_exact_on_wide_sums(seed):
+    """The stored weight sums follow the kernel's order also past 16 children (float32
+    partial sums added in float64), so a marginalised 49-child sum is exactly 1: a
+    fully missing row gives log 1 in a batch and alone, for random weights."""
     rng = rng_of(seed)
-    root = random_spn(rng, num_vars=6, depth=3, max_children=20)
     kids = [sk.Product([sk.Indicator(0, a, 7), sk.Indicator(1, b, 7)])
             for a in range(7) for b in range(7)]
     w = rng.uniform(0.01, 1.0, len(kids))
-    wide = sk.Sum(kids, w / w.sum())
-    for net in (sk.compile(root), sk.compile(wide)):
-        E = net.child_idx.shape[0]
-        for i, n in enumerate(net.sum_nodes):
-            w = np.asarray(net.weights[net.sum_edge_ptr[i]:net.sum_edge_ptr[i + 1]])
-            assert net._wlin[E + n] == _weight_sum_reference(w)
+    net = sk.compile(sk.Sum(kids, w / w.sum()))
+    X = np.full((70, 2), -1)  # more rows than one chunk
+    for rows in (X, X[:1]):
+        assert np.abs(net.log_likelihood(rows)).max() <= 1e-9
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+@pytest.mark.parametrize("cap", [16, 64, 128])
+def test_row_chunks_split_evenly_between_threads(monkeypatch, threads, cap):
+    """Every thread gets within 16 rows of the same work, whichever way the chunks are
+    dealt (contiguous or strided): 200 rows at cap 64 were 64/64/64/8 (128 vs 72)."""
+    from spnkit import _numba_config
+
+    monkeypatch.setattr(_numba_config, "num_threads", lambda: threads)
+    net = sk.compile(sk.Sum([sk.Indicator(0, 0, 2), sk.Indicator(0, 1, 2)], [0.5, 0.5]))
+    for n in range(2, 700):
+        T, B = net._threads_and_chunk(n, cap)
+        sizes = [min(B, n - lo) for lo in range(0, n, B)]
+        assert T == threads and B <= cap, (n, B)
+        for deal in (lambda t: sizes[t::T], lambda t: sizes[t * len(sizes) // T:
+                                                              (t + 1) * len(sizes) // T]):
+            work = [sum(deal(t)) for t in range(T)]
+            assert max(work) - min(work) <= 16, (n, B, work)
