@@ -34,6 +34,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numba
 import numpy as np
@@ -215,8 +216,13 @@ def _before(tree: str, reps: int) -> dict[str, float]:
     env = {**os.environ, "PYTHONPATH": str(Path(tree).resolve())}
     code = ("import json, sys; sys.path.insert(0, %r); import bench_inference as b; "
             "print(json.dumps(b.measure_spnkit(%d)))" % (str(HERE), reps))
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                       check=True, cwd=tree)
+    return _json_of_subprocess(code, env=env, cwd=tree)
+
+
+def _json_of_subprocess(code: str, **kwargs: Any) -> Any:
+    """Run ``python -c code`` and parse the JSON its last output line prints."""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                       **kwargs)
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -231,8 +237,7 @@ def _torch_in_subprocess(reps: int) -> dict[str, float] | str:
     code = ("import json, sys; sys.path.insert(0, %r); import bench_inference as b; "
             "print(json.dumps(b.measure_torch(%d, threads=%d)))"
             % (str(HERE), reps, numba.get_num_threads()))
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    return _json_of_subprocess(code)
 
 
 def main() -> None:
