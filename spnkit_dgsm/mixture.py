@@ -36,6 +36,7 @@ import spnkit
 from spnkit import Indicator, Product, Sum
 
 from .geometry import N_CELLS, N_STATES
+from .patterns import PatternParams, check_patches, fit_pattern_member
 
 __all__ = ["MixtureOptions", "MemberParams", "build_mixture_network", "fit_member",
            "fit_mixture_ensemble", "em_step", "one_hot"]
@@ -55,12 +56,27 @@ class MixtureOptions:
     #: the member models its other cells by one factorised distribution (random
     #: subspaces: 1.0 = every component over every cell)
     subspace: float = 1.0
+    #: local patterns per patch (:mod:`spnkit_dgsm.patterns`); 0: per-cell factors on
+    #: every cell
+    patterns: int = 0
+    #: the patches' cells (disjoint tuples of cell indices), for ``patterns > 0``
+    patches: tuple[tuple[int, ...], ...] = ()
 
     def check(self) -> MixtureOptions:
         for name in ("members", "components", "max_iter"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"mixture {name}: expected an integer >= 1, got {v!r}")
+        if not isinstance(self.patterns, (int, np.integer)) or self.patterns < 0:
+            raise ValueError(f"mixture patterns: expected an integer >= 0, got "
+                             f"{self.patterns!r}")
+        if self.patterns and not self.patches:
+            raise ValueError("mixture patterns: expected patches (tuples of cells) with "
+                             f"patterns={self.patterns}, got none")
+        if self.patterns and self.subspace < 1:
+            raise ValueError("mixture patterns: expected subspace=1 with local patterns "
+                             "(patterns=0, DGSM(mixture_patterns=0), for random subspaces), "
+                             f"got subspace={self.subspace!r}")
         if not self.smoothing > 0:
             raise ValueError(f"mixture smoothing: expected a value > 0, got {self.smoothing!r}")
         if not 0 < self.subspace <= 1:
@@ -80,6 +96,9 @@ class MemberParams:
     log_theta: np.ndarray
     history: list[float]
     cells: np.ndarray | None = None
+    #: local patterns of the inner patches (then ``log_theta`` holds, on a patch's
+    #: cells, each component's marginal; the network uses the patterns)
+    patterns: PatternParams | None = None
 
 
 def one_hot(grids: np.ndarray, n_states: int = N_STATES) -> np.ndarray:
@@ -155,6 +174,11 @@ def fit_member(X: np.ndarray, opts: MixtureOptions, rng: np.random.Generator,
     those cells' sums in the member's network (their flow is every row).
     """
     n_cells = X.shape[1] // n_states
+    if opts.patterns:
+        lw, lt, pats, history = fit_pattern_member(
+            X, opts.components, opts.patterns, check_patches(opts.patches, n_cells),
+            opts.smoothing, opts.max_iter, opts.tol, rng, n_states)
+        return MemberParams(lw, lt, history, None, pats)
     cells = shared = None
     if opts.subspace < 1:
         cells = rng.random(n_cells) < opts.subspace
@@ -202,13 +226,35 @@ def fit_mixture_ensemble(grids: np.ndarray, y: np.ndarray, n_classes: int,
 def _components(mem: MemberParams, cells: Sequence[int], ind: list, order: list):
     """(component products over ``cells``, their weights); nodes appended to ``order``."""
     theta = np.exp(mem.log_theta)
+    pats = mem.patterns
+    if pats is not None:  # the patch cells come from the member's shared patterns
+        inner = np.zeros(theta.shape[1], bool)
+        for p in pats.patches:
+            inner[p] = True
+        cells = [v for v in cells if not inner[v]]
+        shared = [_pattern_products(p, lphi, ind, order)
+                  for p, lphi in zip(pats.patches, pats.log_phi)]
     comps = []
     for k in range(theta.shape[0]):
         sums = [Sum(ind[v], theta[k, v]) for v in cells]
+        if pats is not None:
+            sums += [Sum(prods, np.exp(pats.log_rho[k, g])) for g, prods in enumerate(shared)]
         comps.append(Product(sums))
         order.extend(sums)
         order.append(comps[-1])
     return comps, np.exp(mem.log_weights)
+
+
+def _pattern_products(patch: np.ndarray, log_phi: np.ndarray, ind: list, order: list):
+    """One patch's pattern products (J of them), nodes appended to ``order``."""
+    phi = np.exp(log_phi)
+    prods = []
+    for j in range(len(phi)):
+        sums = [Sum(ind[v], phi[j, i]) for i, v in enumerate(patch)]
+        prods.append(Product(sums))
+        order.extend(sums)
+        order.append(prods[-1])
+    return prods
 
 
 def _subspace_member(mem: MemberParams, ind: list, order: list) -> Product:

@@ -268,6 +268,12 @@ def _md_turned(summary: dict, tables: dict) -> list[str]:
             markdown_table(tables["turned"]), ""]
 
 
+_INTRO_TEXT = (
+    "One DGSM per fold (leave one floor out), trained once and used for all four experiments. "
+    "DGSM() is the bagged-mixture architecture (per class, an ensemble of mixtures of "
+    "factorised components whose inner rings are sums over local patterns shared by a "
+    "member's components; soft EM; chosen on the development buildings); the \"paper "
+    "settings\" rows are the authors' dense random views trained with hard EM.")
 _SELECTION_TEXT = (
     "Simulator seed 1 (never this report's evaluation building), aligned floors, 4 "
     "leave-one-floor-out folds, this report's fold code and masks; means over the folds. "
@@ -276,7 +282,7 @@ _SELECTION_TEXT = (
 _MARGIN_TEXT = (
     "The default against each building's best classification baseline row on five "
     "development buildings (simulator seeds 1-5, same protocol; "
-    "`python benchmarks/select_dgsm.py --variants mix12x6 --seeds 1,2,3,4,5 --baselines`; "
+    "`python benchmarks/select_dgsm.py --variants mix12x6-pat8 --seeds 1,2,3,4,5 --baselines`; "
     "the baselines' seeds follow the report's, so seed 1's MLP reads 84.5 here and 85.2 "
     "above, the spread of its random initialisation):")
 
@@ -340,10 +346,7 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
     md = [
         "# DGSM reproduction report",
         "",
-        "One DGSM per fold (leave one floor out), trained once and used for all four experiments. "
-        "DGSM() is the bagged-mixture architecture (per class, an ensemble of mixtures of "
-        "factorised components, soft EM; chosen on the development building); the "
-        "\"paper settings\" rows are the authors' dense random views trained with hard EM.",
+        _INTRO_TEXT,
         "",
         *ctx_lines,
         f"- total protocol time: {summary['seconds']:.0f} s",
@@ -391,9 +394,7 @@ def write_report(summary: dict[str, Any], out_dir: str | Path, context: dict[str
     parts = [
         f"<!doctype html><html><head><meta charset='utf-8'><title>DGSM report</title><style>{style}</style></head><body>",
         "<h1>DGSM reproduction report</h1>",
-        "<p>One DGSM per fold (leave one floor out), trained once and used for all four experiments. "
-        "DGSM() is the bagged-mixture architecture (chosen on the development building); the "
-        "paper-settings rows are the authors' dense random views trained with hard EM.</p>",
+        f"<p>{html.escape(_INTRO_TEXT)}</p>",
         "<ul>" + "".join(f"<li>{html.escape(f'{k}: {v}')}</li>" for k, v in context.items())
         + f"<li>total protocol time: {summary['seconds']:.0f} s</li></ul>",
         "<h2>Semantic place classification</h2>", _html_table(tables["classification"]),

@@ -30,11 +30,16 @@ DEV_SELECTION: tuple[DevRow, ...] = (
            82.1, 0.721, 79.8, "replaced (the DGSM() of before)"),
     DevRow("mix12x6-nomirror", "bagged mixture, 6 members x 12 components, 180-degree turns",
            86.3, 0.806, 82.1, "improved on by mirror images"),
-    DevRow("mix12x6", "the same plus mirror images", 87.2, 0.812, 82.6, "**default**"),
+    DevRow("mix12x6", "the same plus mirror images", 87.2, 0.812, 82.6,
+           "replaced by local patterns (on 5 buildings 86.4 % against 87.8 %)"),
     DevRow("mix12x6-j1", "plus turns by one angle bin either way", 86.5, 0.810, 82.5,
            "did not pay (and doubles the fit time)"),
     DevRow("mix12x6-sub70", "random subspaces: components over 70 % of the cells", 87.7, 0.783,
            81.3, "not taken: +0.5 classification, -0.03 AUC, -1.3 completion"),
+    DevRow("mix12x6-pat8", "mirror images and local patterns: the inner rings (to 1.46 m) in 21 "
+           "polar patches, 8 patterns each, shared by a member's components (on 5 buildings, "
+           "20 folds: +1.4 classification, +0.3 completion, -0.04 AUC)", 87.2, 0.784, 82.9,
+           "**default**"),
     DevRow("mix12x6-sub50", "random subspaces: components over 50 % of the cells", 87.5, 0.753,
            80.6, "not taken: density and completion lose more"),
 )
@@ -56,15 +61,16 @@ class MarginRow:
     dgsm: float  #: DGSM() classification rate, %
 
 
-#: ``python benchmarks/select_dgsm.py --variants mix12x6 --seeds 1,2,3,4,5 --baselines``
-#: (session 4): how far the default is from "best baseline + 2" before the evaluation
-#: building is looked at; one building alone moves by +-1-2 points with its rooms
+#: ``python benchmarks/select_dgsm.py --variants mix12x6-pat8 --seeds 1,2,3,4,5 --baselines``
+#: (baselines: session 4; the DGSM column: session 5, the local-pattern default): how far
+#: the default is from "best baseline + 2" before the evaluation building is looked at;
+#: one building alone moves by +-1-2 points with its rooms
 DEV_MARGINS: tuple[MarginRow, ...] = (
     MarginRow(1, "MLP on the polar spectrum", 84.5, 87.2),
-    MarginRow(2, "SVM (test floor)", 86.1, 87.9),
-    MarginRow(3, "SVM (test floor)", 87.7, 87.8),
-    MarginRow(4, "SVM (test floor)", 83.9, 84.7),
-    MarginRow(5, "SVM (test floor)", 84.5, 84.3),
+    MarginRow(2, "SVM (test floor)", 86.1, 89.1),
+    MarginRow(3, "SVM (test floor)", 87.7, 87.6),
+    MarginRow(4, "SVM (test floor)", 83.9, 85.2),
+    MarginRow(5, "SVM (test floor)", 84.5, 90.0),
 )
 
 

@@ -1,0 +1,213 @@
+"""Local patterns: a mixture component's inner rings as mixtures over shared patches.
+
+A bagged-mixture component (:mod:`spnkit_dgsm.mixture`) is a product of per-cell
+factors. In the inner rings that over-counts: the rings next to the robot are 4-10 cm
+wide, so dozens of cells see the same chair leg, and a product of per-cell factors
+counts that one piece of evidence dozens of times, while the walls that carry a room's
+size sit in the outer rings. With local patterns the inner rings are cut into polar
+patches (:func:`ring_patches`: ring bands times 45-degree sectors). Each member has
+``J`` patterns per patch (a product of per-cell factors over the patch's cells), shared
+by the member's ``K`` components; a component holds, per patch, a sum over the patch's
+patterns with its own weights, and per-cell factors on the outer cells::
+
+    component_k = prod_{outer v} sum_s theta_kvs [x_v=s]
+                  * prod_g sum_j rho_kgj prod_{v in g} sum_s phi_gjvs [x_v=s]
+
+A patch then costs a component one pattern choice, not one factor per cell, and the
+pattern products, shared by all components of the member, model the cells of a patch
+together. It is still one valid SPN (the patches and the outer cells are disjoint; the
+pattern products are shared children), trained by the exact soft EM of that network,
+written with matrix products like :func:`spnkit_dgsm.mixture.em_step`
+(``tests/dgsm/test_patterns.py`` checks one step against ``CompiledSPN.fit``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .geometry import N_ANGLES, N_RINGS, N_STATES
+
+__all__ = ["DEFAULT_BANDS", "PatternParams", "check_patches", "fit_pattern_member",
+           "pattern_em_step", "ring_patches"]
+
+#: the inner ring bands of the default patches (rings [start, stop)): 0.30-0.65 m,
+#: 0.65-0.97 m and 0.97-1.46 m from the robot
+DEFAULT_BANDS: tuple[tuple[int, int], ...] = ((0, 6), (6, 9), (9, 12))
+#: angle bins per patch: 45 degrees, the paper's view width
+DEFAULT_SECTOR_BINS = 8
+
+
+@dataclass
+class PatternParams:
+    """A member's local patterns: ``patches[g]`` cell indices of patch ``g``,
+    ``log_phi[g]`` (J, len(patches[g]), n_states) its patterns, ``log_rho`` (K, G, J)
+    each component's log weights over each patch's patterns."""
+
+    patches: tuple[np.ndarray, ...]
+    log_phi: tuple[np.ndarray, ...]
+    log_rho: np.ndarray
+
+
+def ring_patches(bands: Sequence[tuple[int, int]] = DEFAULT_BANDS,
+                 sector_bins: int = DEFAULT_SECTOR_BINS) -> tuple[tuple[int, ...], ...]:
+    """Polar patches: every ring band times every sector of ``sector_bins`` angle bins
+    (cell ``r * N_ANGLES + j``)."""
+    if N_ANGLES % sector_bins:
+        raise ValueError(f"patch sectors: expected a divisor of {N_ANGLES} angle bins, "
+                         f"got {sector_bins}")
+    out = []
+    for r0, r1 in bands:
+        if not 0 <= r0 < r1 <= N_RINGS:
+            raise ValueError(f"patch band: expected 0 <= start < stop <= {N_RINGS}, "
+                             f"got {(r0, r1)}")
+        for a0 in range(0, N_ANGLES, sector_bins):
+            out.append(tuple(r * N_ANGLES + j for r in range(r0, r1)
+                             for j in range(a0, a0 + sector_bins)))
+    return tuple(out)
+
+
+def check_patches(patches: Sequence[Sequence[int]], n_cells: int) -> tuple[np.ndarray, ...]:
+    """The patches as index arrays; disjoint, non-empty, within ``n_cells``."""
+    seen = np.zeros(n_cells, bool)
+    out = []
+    for g, p in enumerate(patches):
+        idx = np.asarray(p, dtype=np.int64)
+        if idx.ndim != 1 or len(idx) == 0:
+            raise ValueError(f"patch {g}: expected a non-empty list of cells, got {p!r}")
+        if idx.min() < 0 or idx.max() >= n_cells:
+            raise ValueError(f"patch {g}: expected cells in [0, {n_cells}), got "
+                             f"{idx.min()}..{idx.max()}")
+        if seen[idx].any() or len(np.unique(idx)) < len(idx):
+            raise ValueError(f"patch {g}: cell {idx[seen[idx]][:1]} is in another patch; "
+                             "expected disjoint patches")
+        seen[idx] = True
+        out.append(idx)
+    return tuple(out)
+
+
+def _normalise(counts: np.ndarray) -> np.ndarray:
+    return np.log(counts / counts.sum(axis=-1, keepdims=True))
+
+
+class _Split:
+    """One-hot rows cut into the outer cells and the patches (plus their missing masks)."""
+
+    def __init__(self, X: np.ndarray, patches: tuple[np.ndarray, ...], n_states: int):
+        n_cells = X.shape[1] // n_states
+        X3 = X.reshape(len(X), n_cells, n_states)
+        inner = np.zeros(n_cells, bool)
+        for p in patches:
+            inner[p] = True
+        self.outer = np.flatnonzero(~inner)
+        self.xo = np.ascontiguousarray(X3[:, self.outer].reshape(len(X), -1))
+        self.xg = [np.ascontiguousarray(X3[:, p].reshape(len(X), -1)) for p in patches]
+        miss = X3.sum(axis=-1) == 0
+        self.mo = miss[:, self.outer].astype(np.float32) if miss.any() else None
+        self.mg = [miss[:, p].astype(np.float32) for p in patches] if miss.any() else None
+
+
+def _m_step(d: _Split, rk: np.ndarray, stats: list[tuple[np.ndarray, np.ndarray]],
+            smoothing: float, n_states: int, prev: tuple | None = None) -> tuple:
+    """(log w (K,), log theta of the outer cells (K, n_outer, S), log phi per patch,
+    log rho (K, G, J)) from the component responsibilities ``rk`` (N, K) and, per patch,
+    (each row's pattern responsibilities (N, J), the pattern counts per component
+    (K, J)); a missing cell counts its states in proportion to the previous parameters
+    ``prev`` (the soft-EM expected counts)."""
+    k = rk.shape[1]
+    counts = (rk.T @ d.xo).astype(np.float64).reshape(k, -1, n_states)
+    if prev is not None and d.mo is not None:
+        counts += (rk.T @ d.mo).astype(np.float64)[..., None] * np.exp(prev[1])
+    log_theta = _normalise(counts + smoothing)
+    phis, rhos = [], []
+    for g, (xg, (wj, rho_counts)) in enumerate(zip(d.xg, stats)):
+        c = (wj.T @ xg).astype(np.float64).reshape(wj.shape[1], -1, n_states)
+        if prev is not None and d.mg is not None:
+            c += (wj.T @ d.mg[g]).astype(np.float64)[..., None] * np.exp(prev[2][g])
+        phis.append(_normalise(c + smoothing))
+        rhos.append(_normalise(rho_counts + smoothing))
+    w = rk.sum(axis=0, dtype=np.float64) + smoothing
+    return np.log(w / w.sum()), log_theta, tuple(phis), np.stack(rhos, axis=1)
+
+
+def _e_step(d: _Split, params: tuple) -> tuple[np.ndarray, list, float]:
+    """(component responsibilities (N, K), the M step's per-patch statistics, mean
+    log-likelihood).
+
+    Per patch, with ``E[n, j] = exp(log P(x_g | pattern j) - max_j)`` (N, J) and the
+    pattern weights ``rho`` (K, J) in linear space, ``P(x_g | k) = exp(max) (E @ rho.T)``,
+    and the expected counts follow from two more matrix products, so no (N, K, J)
+    array is formed: pattern j of row n gets ``E[n, j] ((rk / S) @ rho)[n, j]``, and
+    component k's count of pattern j is ``rho[k, j] ((rk / S).T @ E)[k, j]``, where
+    ``S = E @ rho.T``. ``E`` is at most 1 with a 1 in every row, so ``S`` >= the
+    smallest pattern weight (> 0 by the smoothing): nothing underflows.
+    """
+    lw, lto, lphi, lrho = params
+    k = len(lw)
+    tot = (d.xo @ lto.reshape(k, -1).T.astype(np.float32)).astype(np.float64) + lw
+    parts = []
+    for g, xg in enumerate(d.xg):
+        lg = (xg @ lphi[g].reshape(len(lphi[g]), -1).T.astype(np.float32)).astype(np.float64)
+        top = lg.max(axis=1, keepdims=True)
+        e = np.exp(lg - top)                                         # (N, J)
+        rho = np.exp(lrho[:, g, :])                                  # (K, J)
+        s = e @ rho.T                                                # (N, K)
+        tot += top + np.log(s)
+        parts.append((e, rho, s))
+    ll = logsumexp(tot, axis=1)
+    rk = np.exp(tot - ll[:, None])
+    stats = []
+    for e, rho, s in parts:
+        q = rk / s                                                   # (N, K)
+        stats.append(((e * (q @ rho)).astype(np.float32), rho * (q.T @ e)))
+    return rk.astype(np.float32), stats, float(ll.mean())
+
+
+def _random_stats(rk: np.ndarray, patterns: int, n_patches: int,
+                  rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The M step's per-patch statistics of random (Dirichlet) pattern responsibilities
+    given each component."""
+    out = []
+    for _ in range(n_patches):
+        w = rk[:, :, None] * rng.dirichlet(np.ones(patterns), size=rk.shape).astype(np.float32)
+        out.append((w.sum(axis=1), w.sum(axis=0, dtype=np.float64)))
+    return out
+
+
+def pattern_em_step(X: np.ndarray, params: tuple, patches: tuple[np.ndarray, ...],
+                    smoothing: float, n_states: int = N_STATES) -> tuple[tuple, float]:
+    """One soft-EM iteration from ``params`` = (log w, log theta outer, log phi per
+    patch, log rho); returns (new params, mean log-likelihood before the step)."""
+    d = _Split(X, patches, n_states)
+    rk, stats, ll = _e_step(d, params)
+    return _m_step(d, rk, stats, smoothing, n_states, params), ll
+
+
+def fit_pattern_member(X: np.ndarray, components: int, patterns: int,
+                       patches: tuple[np.ndarray, ...], smoothing: float, max_iter: int,
+                       tol: float, rng: np.random.Generator, n_states: int = N_STATES):
+    """Soft EM of one member with local patterns from random (Dirichlet)
+    responsibilities. Returns (log w, log theta (K, n_cells, S) with each patch cell's
+    component marginal, PatternParams, history)."""
+    d = _Split(X, patches, n_states)
+    n = len(X)
+    rk = rng.dirichlet(np.ones(components), size=n).astype(np.float32)
+    params = _m_step(d, rk, _random_stats(rk, patterns, len(patches), rng), smoothing,
+                     n_states)
+    history: list[float] = []
+    for _ in range(max_iter):
+        rk, stats, ll = _e_step(d, params)
+        params = _m_step(d, rk, stats, smoothing, n_states, params)
+        history.append(ll)
+        if len(history) > 1 and abs(history[-1] - history[-2]) < tol:
+            break
+    lw, lto, lphi, lrho = params
+    n_cells = X.shape[1] // n_states
+    log_theta = np.empty((components, n_cells, n_states))
+    log_theta[:, d.outer] = lto
+    for g, p in enumerate(patches):  # a patch cell's marginal under each component
+        log_theta[:, p] = logsumexp(lrho[:, g, :, None, None] + lphi[g][None], axis=1)
+    return lw, log_theta, PatternParams(patches, lphi, lrho), history
