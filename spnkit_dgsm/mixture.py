@@ -17,6 +17,10 @@ column and the issue-11 note). A single mixture of ``M*K`` components trained jo
 is worse (the ensemble's gain is variance reduction across independently trained
 members, which joint EM would undo).
 
+With ``patterns > 0`` (the ``DGSM()`` default: 8), the inner rings are cut into polar
+patches and each component holds, per patch, a sum over patterns shared by the member's
+components instead of one factor per cell (:mod:`spnkit_dgsm.patterns`).
+
 Members are trained by :func:`fit_member`: soft EM written with dense matrix
 products over the one-hot cells, the exact E and M steps of spnkit's soft EM on this
 network shape (``tests/dgsm/test_mixture.py`` checks one step against

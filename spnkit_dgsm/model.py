@@ -5,7 +5,8 @@
 the paper: ``complete`` (missing cells by per-cell max-marginals, MPE or approximate
 marginal MAP) and ``generate`` (MPE grid of a class). The default network is the
 bagged mixture of :mod:`spnkit_dgsm.mixture` (per class an ensemble of mixtures of
-factorised components, soft EM); ``architecture="dense"`` builds the paper's network
+components, per-cell factors on the outer rings and local patterns on the inner ones,
+:mod:`spnkit_dgsm.patterns`; soft EM); ``architecture="dense"`` builds the paper's network
 from the DSL config shipped in ``spnkit_dgsm/configs/dgsm.toml`` (or any config a user
 passes), trained with hard EM. Either is trained exactly once; every query reuses that
 one model.
