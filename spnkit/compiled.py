@@ -82,7 +82,7 @@ from .kernels.scaled import (
     weight_sums,
 )
 from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
-from .layout import Layout
+from .layout import Layout, row_plan
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
 from .structure.validity import ValidityReport, validate
 
@@ -343,6 +343,8 @@ class CompiledSPN:
         #: buffer row of every edge's child (-1: a virtual product)
         self._erow = mrow[child_idx] if child_idx.size else np.zeros(0, dtype=np.int32)
         self._num_rows = int((~virt).sum())
+        self._rplan = row_plan(kind, ptr, child_idx, mrow, self._erow, node_grp, gkinds,
+                               self.group_ptr, gin_ptr, self._bend)
         # variables
         vkinds: dict[int, int] = {}
         vstates: dict[int, int] = {}
@@ -386,7 +388,8 @@ class CompiledSPN:
                 int(self.group_ptr[g + 1] - self.group_ptr[g])
                 for g in np.flatnonzero(self._gdense)])),
             block_end=self._bend, max_block=self._dense_k, max_fanin=self._max_fanin,
-            buffer_row=mrow, edge_row=self._erow, num_rows=self._num_rows)
+            buffer_row=mrow, edge_row=self._erow, num_rows=self._num_rows,
+            row_plan=self._rplan)
         self._build_state_tables()
         #: free-form JSON-able metadata saved with the model (e.g. class names)
         self.metadata: dict[str, Any] = {}
@@ -904,7 +907,7 @@ class CompiledSPN:
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
                 kern = self._kernel(scaled_ll_kernel, scaled_ll_kernel_serial, T)
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
-                                 self._gin, self._bend, self.child_ptr, self.child_idx,
+                                 self._gin, self._bend, self._rplan, self.child_ptr, self.child_idx,
                                  self._wlin, self._egrp, self._mrow, self._erow, self.leaf_var,
                                  self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
                                  self._ltab, self._ltab_max, self.node_grp,
@@ -987,7 +990,7 @@ class CompiledSPN:
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
                    self.leaf_state, self.leaf_col, self._sum_pos, self._gtab, self._ltab,
                    self._ltab_max, self._sedge, self.group_kind,
-                   self.group_ptr, self._gin_ptr, self._gin, self._bend, self._egrp,
+                   self.group_ptr, self._gin_ptr, self._gin, self._bend, self._rplan, self._egrp,
                    self._mrow, self._erow, self.node_grp, V, *ws,
                    arg, reach, out, leaf_of, val, flag, counts)
         counts = counts.sum(axis=0)[: self._weights.size] if do_counts else None
@@ -1077,7 +1080,7 @@ class CompiledSPN:
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
                 kern = self._kernel(scaled_nodes_kernel, scaled_nodes_kernel_serial, T)
                 kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin,
-                     self._bend, self.child_ptr, self.child_idx, self._wlin, self._egrp,
+                     self._bend, self._rplan, self.child_ptr, self.child_idx, self._wlin, self._egrp,
                      self._mrow, self._erow, self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos,
                      self._gtab, self._ltab, self._ltab_max,
                      self.node_grp, idx, *self._scaled_ws(T, B), o, flag)
@@ -1251,7 +1254,7 @@ class CompiledSPN:
               self._workspace("Q", (T, self._dense_k, B), np.float64))
         kern = self._kernel(scaled_flow_kernel, scaled_flow_kernel_serial, T)
         kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin, self._bend,
-             self.child_ptr, self.child_idx, self._wlin, self._egrp, self._mrow, self._erow,
+             self._rplan, self.child_ptr, self.child_idx, self._wlin, self._egrp, self._mrow, self._erow,
              self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
              self._ltab, self._ltab_max, self.node_grp, self.kind, self._sedge, want_full,
              sel, *self._scaled_ws(T, B), *ws, fo, cnt, ro, lc, flag)

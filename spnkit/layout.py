@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["Layout"]
+__all__ = ["Layout", "row_plan"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,8 @@ class Layout:
     buffer_row: np.ndarray
     edge_row: np.ndarray
     num_rows: int
+    #: the one-row pass's block plans (see :func:`row_plan`)
+    row_plan: np.ndarray
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -79,3 +81,121 @@ class Layout:
     @property
     def root(self) -> int:
         return self.num_nodes - 1
+
+
+#: a planned segment of factor count F >= 2 must have at least this many children
+#: (shorter ones gather faster); blocks with more segments than children / this stay
+#: on the gathering path
+_MIN_SEGMENT = 4
+#: longest run checked per factor of a segment
+_MAX_RUN = 1024
+
+
+def row_plan(kind: np.ndarray, child_ptr: np.ndarray, child_idx: np.ndarray,
+             buffer_row: np.ndarray, edge_row: np.ndarray, node_grp: np.ndarray,
+             group_kind: np.ndarray, group_ptr: np.ndarray, group_in_ptr: np.ndarray,
+             block_end: np.ndarray) -> np.ndarray:
+    """The one-row pass's plan of every sum block (:mod:`spnkit.kernels.row`).
+
+    ``plan[n]`` (n < number of nodes) is -1 or, for the first sum ``n`` of a block
+    whose children are runs of cross products of consecutive buffer rows, the offset
+    of its plan: the number of segments, then per segment the scale-factor group
+    (-1 unless the sum group has several input groups), the factor count ``F`` and
+    ``F`` (first buffer row, count) pairs. A segment's children are the products of
+    one row from each run, in ``itertools.product`` order (the last factor fastest):
+    e.g. the 16 products of two blocks of 4 sums, or a run of stored children
+    (``F = 1``). Built at compile time, in numpy.
+    """
+    N = kind.shape[0]
+    plan = [np.full(N, -1, dtype=np.int64)]
+    size = N
+    for g in np.flatnonzero(group_kind == 2):
+        multi = group_in_ptr[g + 1] - group_in_ptr[g] > 1
+        n = int(group_ptr[g])
+        while n < group_ptr[g + 1]:
+            kids = child_idx[child_ptr[n]:child_ptr[n + 1]]
+            block = _block_plan(kids, child_ptr, buffer_row, edge_row,
+                                node_grp if multi else None)
+            if block is not None:
+                plan[0][n] = size
+                plan.append(block)
+                size += block.size
+            n = int(block_end[n])
+    return np.concatenate(plan)
+
+
+def _factor_rows(kids, child_ptr, buffer_row, edge_row):
+    """(C, F) buffer rows of the children's factors (a stored child is its own row),
+    or None if the children do not all have the same number of factors."""
+    stored = buffer_row[kids] >= 0
+    if stored.all():
+        return buffer_row[kids][:, None].astype(np.int64)
+    if stored.any():
+        return None
+    fan = child_ptr[kids + 1] - child_ptr[kids]
+    F = int(fan[0])
+    if np.any(fan != F):
+        return None
+    R = edge_row[child_ptr[kids][:, None] + np.arange(F)].astype(np.int64)
+    return R if np.all(R >= 0) else None
+
+
+def _block_plan(kids, child_ptr, buffer_row, edge_row, node_grp):
+    C = kids.shape[0]
+    if C == 0:
+        return None
+    R = _factor_rows(kids, child_ptr, buffer_row, edge_row)
+    if R is None:
+        return None
+    H = node_grp[kids].astype(np.int64) if node_grp is not None else np.full(C, -1, np.int64)
+    F = R.shape[1]
+    # next[j]: child j + 1 continues child j's run along the last factor
+    nxt = np.zeros(C, dtype=bool)
+    nxt[:-1] = ((R[1:, -1] == R[:-1, -1] + 1) & np.all(R[1:, :-1] == R[:-1, :-1], axis=1)
+                & (H[1:] == H[:-1]))
+    breaks = np.flatnonzero(~nxt)  # last child of every run
+    if F == 1:
+        if breaks.size * _MIN_SEGMENT > C and breaks.size > 1:
+            return None
+        starts = np.concatenate([[0], breaks[:-1] + 1])
+        out = [[breaks.size]]
+        for s, e in zip(starts.tolist(), breaks.tolist()):
+            out.append([H[s], 1, R[s, 0], e - s + 1])
+        return np.array([v for x in out for v in x], dtype=np.int64)
+    out = []
+    j = 0
+    while j < C:
+        sizes = _segment(R, H, j, int(breaks[np.searchsorted(breaks, j)]) - j + 1)
+        L = int(np.prod(sizes))
+        if L < _MIN_SEGMENT:
+            return None
+        out.append([H[j], F] + [v for f in range(F) for v in (R[j, f], sizes[f])])
+        j += L
+    return np.array([len(out)] + [v for x in out for v in x], dtype=np.int64)
+
+
+def _segment(R, H, j, run):
+    """Sizes of the cross-product segment starting at child ``j`` (``run``: its run
+    along the last factor)."""
+    C, F = R.shape
+    sizes = [1] * F
+    sizes[-1] = run
+    stride = run
+    base = R[j]
+    for f in range(F - 2, -1, -1):
+        tmax = min((C - j) // stride - 1, _MAX_RUN)
+        if tmax <= 0:
+            break
+        steps = np.arange(1, tmax + 1)
+        cand = R[j + stride * steps]
+        want = np.broadcast_to(base, cand.shape).copy()
+        want[:, f] += steps
+        ok = np.all(cand == want, axis=1) & (H[j + stride * steps] == H[j])
+        t = 1 + (tmax if ok.all() else int(np.argmin(ok)))
+        sizes[f] = t
+        stride *= t
+    # the whole segment must be the cross product (else: the run alone)
+    grid = base + np.stack(np.unravel_index(np.arange(stride), sizes), axis=1)
+    if np.array_equal(R[j:j + stride], grid) and np.all(H[j:j + stride] == H[j]):
+        return sizes
+    return [1] * (F - 1) + [run]

@@ -241,7 +241,7 @@ def _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, GP, flag, full_out, sel):
                 else -np.inf
 
 
-def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
+def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow,
                         erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
                         node_grp, kind, sedge, want_full, sel, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32,
                         WS_W64, WS_WI, WS_A, WS_A64, WS_AI, WS_G, WS_GP, WS_F64, WS_PS, WS_Q, full_out, counts,
@@ -270,7 +270,7 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wl
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
-            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
+            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
                             ltab, ltab_max, False, False, True, M, SC, WS_FAC[t], WS_XT[t],
                             WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)

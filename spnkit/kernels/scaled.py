@@ -49,70 +49,29 @@ import numpy as np
 from numba import prange
 
 from .._numba_config import CACHE, njit_parallel, njit_serial, njit_serial_copy
+from .row import scaled_up_row
+from .scaling import (
+    ACC32_MAX_CHILDREN,
+    FLAG_EXPONENT,
+    GROUP_LEAF,
+    GROUP_PRODUCT,
+    GROUP_SUM,
+    GROUP_TRACKED,
+    GROUP_UNIT,
+    LN2,
+    LONG_PRODUCT,
+    SCALE_ZERO,
+    TRACK_EVERY,
+    gated_zero_scale,
+    tracked_product,
+)
 
-GROUP_UNIT = 0
-GROUP_LEAF = 1
-GROUP_SUM = 2
-GROUP_PRODUCT = 3
-GROUP_TRACKED = 4
+# (the constants are re-exported: docs and callers name them kernels.scaled.*)
+__all__ = ["ACC32_MAX_CHILDREN", "FLAG_EXPONENT", "GROUP_LEAF", "GROUP_PRODUCT", "GROUP_SUM",
+           "GROUP_TRACKED", "GROUP_UNIT", "LN2", "LONG_PRODUCT", "SCALE_ZERO", "TRACK_EVERY",
+           "gated_zero_scale", "root_log", "scaled_ll_kernel", "scaled_ll_kernel_serial",
+           "scaled_up_chunk", "scaled_up_row", "tracked_product", "weight_sums"]
 
-#: products with more factors than this track their own exponent (group kind 4)
-LONG_PRODUCT = 8
-#: a tracked product is renormalised every this many factors: from [0.5, 1), 6 float32
-#: factors (>= 2**-149 unless 0) stay above float64's smallest normal 2**-1022
-TRACK_EVERY = 6
-_MANT64 = (1 << 52) - 1
-_HALF64 = 1022 << 52
-
-#: integer scale standing for log 0
-SCALE_ZERO = -(1 << 60)
-#: biased float32 exponent below which a sample is flagged (2**-100)
-FLAG_EXPONENT = 27
-LN2 = math.log(2.0)
-#: sums with more children add float32 partial sums of this many children in float64
-ACC32_MAX_CHILDREN = 16
-
-
-@njit_serial
-def tracked_product(n, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, PI):
-    """Product node ``n``, alone in group ``g`` (kind 4): ``M[row(n)]`` in [0.5, 1] and
-    ``SC[g]`` = the child groups' scales + the product's own exponent.
-
-    The running product is float64 (``PI``: an int64 row viewed as float64); every
-    ``TRACK_EVERY`` factors its exponent bits move into ``SC[g]`` and it is set back
-    to [0.5, 1) (exact). A zero product gets ``SCALE_ZERO`` and 0.
-    """
-    sc = SC[g]
-    for b in range(nb):
-        sc[b] = 0
-    for i in range(gin_ptr[g], gin_ptr[g + 1]):
-        h = gin[i]
-        for b in range(nb):
-            sc[b] = max(sc[b] + SC[h, b], SCALE_ZERO)
-    pf = PI.view(np.float64)
-    for b in range(nb):
-        pf[b] = 1.0
-    e = ptr[n]
-    e1 = ptr[n + 1]
-    while e < e1:
-        f1 = min(e + TRACK_EVERY, e1)
-        for f in range(e, f1):
-            rc = erow[f]
-            for b in range(nb):
-                pf[b] *= M[rc, b]
-        for b in range(nb):
-            bits = PI[b]
-            ex = (bits >> 52) & 0x7FF
-            sc[b] += ex - 1022
-            PI[b] = ((bits & _MANT64) | _HALF64) if ex != 0 else 0
-        e = f1
-    rn = mrow[n]
-    for b in range(nb):
-        if pf[b] > 0.0 and sc[b] > SCALE_ZERO:
-            M[rn, b] = pf[b]
-        else:
-            M[rn, b] = 0.0
-            sc[b] = SCALE_ZERO
 
 
 @njit_serial
@@ -160,33 +119,7 @@ def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg):
 
 
 @njit_serial
-def gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, live, anyl):
-    """Product group ``g`` (nodes n0..n1) with indicator factors: ``SC[g] = SCALE_ZERO``
-    on the rows where an indicator factor of every member is 0.
-
-    Such a group (e.g. ``[Y=c] * P(x | c)`` per class) is exactly 0 there; with its
-    (large) scale it would set the scale of its parent sums and push their live
-    children below float32 range.
-    """
-    for b in range(nb):
-        anyl[b] = 0.0
-    for n in range(n0, n1):
-        for b in range(nb):
-            live[b] = 1.0
-        for e in range(ptr[n], ptr[n + 1]):
-            if egrp[e] == 0:
-                rc = erow[e]
-                for b in range(nb):
-                    live[b] *= M[rc, b]
-        for b in range(nb):
-            anyl[b] = max(anyl[b], live[b])
-    for b in range(nb):
-        if anyl[b] == 0.0:
-            SC[g, b] = SCALE_ZERO
-
-
-@njit_serial
-def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp,
+def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp,
                     mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
                     maxmode, rec, weighted, M, SC, FAC, XT, W32, W64, WI, A, A64, AI, arg):
     """Upward pass of rows r0..r0+nb: fills ``M``, ``SC``, flags in ``WI[1]`` (and ``arg``).
@@ -198,8 +131,14 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
     Workspace rows: W32 = (2 scratch rows, gmax, product scratch of length >= max(nb, max fan-in));
     W64[0] = s* of a sum group (the running product of a tracked product);
     WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
-    AI = block argmax.
+    AI = block argmax. One row (``nb == 1``) runs :func:`spnkit.kernels.row.scaled_up_row`
+    with the row plan ``rplan``.
     """
+    if nb == 1:
+        scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp,
+                      mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
+                      maxmode, rec, weighted, M, SC, FAC, W32, W64, WI, arg)
+        return
     G = gkind.shape[0]
     E = ch.shape[0]
     nv = XT.shape[0]
@@ -320,7 +259,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                 C = ptr[bn0 + 1] - e0
                 # wide sums: float32 partial sums of ACC32_MAX_CHILDREN children, added in
                 # float64 (A64)
-                wide = C > ACC32_MAX_CHILDREN and not maxmode and nb > 1
+                wide = C > ACC32_MAX_CHILDREN and not maxmode
                 for k in range(K):
                     for b in range(nb):
                         A0[k, b] = 0.0
@@ -331,246 +270,185 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         for b in range(nb):
                             A1[k, b] = -1.0
                             AI[k, b] = 0
-                if nb == 1:
-                    # one row: child values into prow (scalar), then one contiguous
-                    # (vectorisable) dot product / max per sum of the block
-                    for j in range(C):
-                        e = e0 + j
-                        c = ch[e]
-                        rc = erow[e]
-                        if rc >= 0:
-                            x = M[rc, 0]
-                        else:
-                            f0 = ptr[c]
-                            x = M[erow[f0], 0]
-                            for f in range(f0 + 1, ptr[c + 1]):
-                                x *= M[erow[f], 0]
-                        if multi:
-                            x *= FAC[egrp[e], 0]
-                        prow[j] = x
-                    for k in range(K):
-                        wk = e0 + k * C
-                        acc = 0.0
-                        den = 0.0
-                        if rec:
-                            best = -1.0
-                            bj = 0
-                            for j in range(C):
-                                x = prow[j]
-                                t = wlin[wk + j] * x
-                                if maxmode:
-                                    acc = max(acc, t)
-                                else:
-                                    acc += t
-                                    den += wlin[wk + j]
-                                cr = t if weighted else x
-                                if cr > best:
-                                    best = cr
-                                    bj = j
-                            AI[k, 0] = bj
-                        elif maxmode:
-                            # (a maximum is exact in float32)
-                            accm = np.float32(0.0)
-                            for j in range(C):
-                                accm = max(accm, wlin[wk + j] * prow[j])
-                            acc = accm
-                        elif C <= ACC32_MAX_CHILDREN:
-                            # float32 dot product; the weight sum in the same loop (the
-                            # same summation order)
-                            acc32 = np.float32(0.0)
-                            den32 = np.float32(0.0)
-                            for j in range(C):
-                                acc32 += wlin[wk + j] * prow[j]
-                                den32 += wlin[wk + j]
-                            acc = acc32
-                            den = den32
-                        else:
-                            for j in range(C):
-                                acc += wlin[wk + j] * prow[j]
-                                den += wlin[wk + j]
-                        if not maxmode:
-                            acc = 1.0 if acc == den else acc / den
-                        A0[k, 0] = acc
-                else:
-                    # (weight_sums mirrors the order of the adds below, pairs included)
-                    # shared: the choice by S_c alone is one argmax per block (row 0 of
-                    # A1/AI), so the sums keep the fast accumulation paths
-                    shared = rec and not weighted
-                    per_sum = rec and weighted
-                    pair_ok = not multi and not per_sum and not maxmode
-                    j = 0
-                    while j < C:
-                        e = e0 + j
-                        c = ch[e]
-                        if wide and j > 0 and j % ACC32_MAX_CHILDREN == 0:
-                            for k in range(K):
+                # (weight_sums mirrors the order of the adds below, pairs included)
+                # shared: the choice by S_c alone is one argmax per block (row 0 of
+                # A1/AI), so the sums keep the fast accumulation paths
+                shared = rec and not weighted
+                per_sum = rec and weighted
+                pair_ok = not multi and not per_sum and not maxmode
+                j = 0
+                while j < C:
+                    e = e0 + j
+                    c = ch[e]
+                    if wide and j > 0 and j % ACC32_MAX_CHILDREN == 0:
+                        for k in range(K):
+                            for b in range(nb):
+                                A64[k, b] += A0[k, b]
+                                A0[k, b] = 0.0
+                    if pair_ok and j + 1 < C and j % 2 == 0:
+                        # two children that are 2-factor products: one pass feeds
+                        # two edges of every sum (half the accumulator traffic)
+                        d = ch[e + 1]
+                        if (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
+                                and ptr[d + 1] - ptr[d] == 2):
+                            a0 = erow[ptr[c]]
+                            a1 = erow[ptr[c] + 1]
+                            b0 = erow[ptr[d]]
+                            b1 = erow[ptr[d] + 1]
+                            if shared:
+                                _track_pair(M, a0, a1, b0, b1, j, nb, A1[0], AI[0])
+                            k4 = 0
+                            while k4 + 4 <= K:
+                                wa0 = wlin[e0 + k4 * C + j]
+                                wa1 = wlin[e0 + (k4 + 1) * C + j]
+                                wa2 = wlin[e0 + (k4 + 2) * C + j]
+                                wa3 = wlin[e0 + (k4 + 3) * C + j]
+                                wb0 = wlin[e0 + k4 * C + j + 1]
+                                wb1 = wlin[e0 + (k4 + 1) * C + j + 1]
+                                wb2 = wlin[e0 + (k4 + 2) * C + j + 1]
+                                wb3 = wlin[e0 + (k4 + 3) * C + j + 1]
                                 for b in range(nb):
-                                    A64[k, b] += A0[k, b]
-                                    A0[k, b] = 0.0
-                        if pair_ok and j + 1 < C and j % 2 == 0:
-                            # two children that are 2-factor products: one pass feeds
-                            # two edges of every sum (half the accumulator traffic)
-                            d = ch[e + 1]
-                            if (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
-                                    and ptr[d + 1] - ptr[d] == 2):
-                                a0 = erow[ptr[c]]
-                                a1 = erow[ptr[c] + 1]
-                                b0 = erow[ptr[d]]
-                                b1 = erow[ptr[d] + 1]
-                                if shared:
-                                    _track_pair(M, a0, a1, b0, b1, j, nb, A1[0], AI[0])
-                                k4 = 0
-                                while k4 + 4 <= K:
-                                    wa0 = wlin[e0 + k4 * C + j]
-                                    wa1 = wlin[e0 + (k4 + 1) * C + j]
-                                    wa2 = wlin[e0 + (k4 + 2) * C + j]
-                                    wa3 = wlin[e0 + (k4 + 3) * C + j]
-                                    wb0 = wlin[e0 + k4 * C + j + 1]
-                                    wb1 = wlin[e0 + (k4 + 1) * C + j + 1]
-                                    wb2 = wlin[e0 + (k4 + 2) * C + j + 1]
-                                    wb3 = wlin[e0 + (k4 + 3) * C + j + 1]
-                                    for b in range(nb):
-                                        # edge by edge, the order weight_sums mirrors
-                                        x = M[a0, b] * M[a1, b]
-                                        y = M[b0, b] * M[b1, b]
-                                        A0[k4, b] = A0[k4, b] + wa0 * x + wb0 * y
-                                        A0[k4 + 1, b] = A0[k4 + 1, b] + wa1 * x + wb1 * y
-                                        A0[k4 + 2, b] = A0[k4 + 2, b] + wa2 * x + wb2 * y
-                                        A0[k4 + 3, b] = A0[k4 + 3, b] + wa3 * x + wb3 * y
-                                    k4 += 4
-                                for k in range(k4, K):
-                                    wa0 = wlin[e0 + k * C + j]
-                                    wb0 = wlin[e0 + k * C + j + 1]
-                                    for b in range(nb):
-                                        A0[k, b] = A0[k, b] + wa0 * (M[a0, b] * M[a1, b]) \
-                                            + wb0 * (M[b0, b] * M[b1, b])
-                                j += 2
-                                continue
-                        # the child row: a stored row, or a virtual product of stored rows
-                        rc = mrow[c]
-                        fused = False
-                        if rc >= 0:
+                                    # edge by edge, the order weight_sums mirrors
+                                    x = M[a0, b] * M[a1, b]
+                                    y = M[b0, b] * M[b1, b]
+                                    A0[k4, b] = A0[k4, b] + wa0 * x + wb0 * y
+                                    A0[k4 + 1, b] = A0[k4 + 1, b] + wa1 * x + wb1 * y
+                                    A0[k4 + 2, b] = A0[k4 + 2, b] + wa2 * x + wb2 * y
+                                    A0[k4 + 3, b] = A0[k4 + 3, b] + wa3 * x + wb3 * y
+                                k4 += 4
+                            for k in range(k4, K):
+                                wa0 = wlin[e0 + k * C + j]
+                                wb0 = wlin[e0 + k * C + j + 1]
+                                for b in range(nb):
+                                    A0[k, b] = A0[k, b] + wa0 * (M[a0, b] * M[a1, b]) \
+                                        + wb0 * (M[b0, b] * M[b1, b])
+                            j += 2
+                            continue
+                    # the child row: a stored row, or a virtual product of stored rows
+                    rc = mrow[c]
+                    fused = False
+                    if rc >= 0:
+                        if multi:
+                            h = egrp[e]
+                            for b in range(nb):
+                                prow[b] = M[rc, b] * FAC[h, b]
+                            xr = prow
+                        else:
+                            xr = M[rc]
+                    else:
+                        f0 = ptr[c]
+                        f1 = ptr[c + 1]
+                        c0 = erow[f0]
+                        c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
+                        xr = prow
+                        if f1 - f0 == 2 and pair_ok:
+                            fused = True
+                        elif f1 - f0 == 2:
                             if multi:
                                 h = egrp[e]
                                 for b in range(nb):
-                                    prow[b] = M[rc, b] * FAC[h, b]
-                                xr = prow
+                                    prow[b] = M[c0, b] * M[c1, b] * FAC[h, b]
                             else:
-                                xr = M[rc]
+                                for b in range(nb):
+                                    prow[b] = M[c0, b] * M[c1, b]
+                        elif f1 - f0 == 4:
+                            c2 = erow[f0 + 2]
+                            c3 = erow[f0 + 3]
+                            if multi:
+                                h = egrp[e]
+                                for b in range(nb):
+                                    prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b]) \
+                                        * FAC[h, b]
+                            else:
+                                for b in range(nb):
+                                    prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b])
                         else:
-                            f0 = ptr[c]
-                            f1 = ptr[c + 1]
-                            c0 = erow[f0]
-                            c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
-                            xr = prow
-                            if f1 - f0 == 2 and pair_ok:
-                                fused = True
-                            elif f1 - f0 == 2:
-                                if multi:
-                                    h = egrp[e]
-                                    for b in range(nb):
-                                        prow[b] = M[c0, b] * M[c1, b] * FAC[h, b]
-                                else:
-                                    for b in range(nb):
-                                        prow[b] = M[c0, b] * M[c1, b]
-                            elif f1 - f0 == 4:
-                                c2 = erow[f0 + 2]
-                                c3 = erow[f0 + 3]
-                                if multi:
-                                    h = egrp[e]
-                                    for b in range(nb):
-                                        prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b]) \
-                                            * FAC[h, b]
-                                else:
-                                    for b in range(nb):
-                                        prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b])
-                            else:
+                            for b in range(nb):
+                                prow[b] = M[c0, b]
+                            for f in range(f0 + 1, f1):
+                                c2 = erow[f]
                                 for b in range(nb):
-                                    prow[b] = M[c0, b]
-                                for f in range(f0 + 1, f1):
-                                    c2 = erow[f]
-                                    for b in range(nb):
-                                        prow[b] *= M[c2, b]
-                                if multi:
-                                    h = egrp[e]
-                                    for b in range(nb):
-                                        prow[b] *= FAC[h, b]
-                        if shared:
-                            if fused:
-                                _track_pair(M, c0, c1, -1, -1, j, nb, A1[0], AI[0])
-                            else:
-                                _track_row(xr, j, nb, A1[0], AI[0])
-                        k4 = 0
+                                    prow[b] *= M[c2, b]
+                            if multi:
+                                h = egrp[e]
+                                for b in range(nb):
+                                    prow[b] *= FAC[h, b]
+                    if shared:
                         if fused:
-                            # product of two stored rows computed inside the accumulation
-                            while k4 + 4 <= K:
-                                w0 = wlin[e0 + k4 * C + j]
-                                w1 = wlin[e0 + (k4 + 1) * C + j]
-                                w2 = wlin[e0 + (k4 + 2) * C + j]
-                                w3 = wlin[e0 + (k4 + 3) * C + j]
+                            _track_pair(M, c0, c1, -1, -1, j, nb, A1[0], AI[0])
+                        else:
+                            _track_row(xr, j, nb, A1[0], AI[0])
+                    k4 = 0
+                    if fused:
+                        # product of two stored rows computed inside the accumulation
+                        while k4 + 4 <= K:
+                            w0 = wlin[e0 + k4 * C + j]
+                            w1 = wlin[e0 + (k4 + 1) * C + j]
+                            w2 = wlin[e0 + (k4 + 2) * C + j]
+                            w3 = wlin[e0 + (k4 + 3) * C + j]
+                            for b in range(nb):
+                                x = M[c0, b] * M[c1, b]
+                                A0[k4, b] += w0 * x
+                                A0[k4 + 1, b] += w1 * x
+                                A0[k4 + 2, b] += w2 * x
+                                A0[k4 + 3, b] += w3 * x
+                            k4 += 4
+                        if k4 + 2 <= K:
+                            w0 = wlin[e0 + k4 * C + j]
+                            w1 = wlin[e0 + (k4 + 1) * C + j]
+                            for b in range(nb):
+                                x = M[c0, b] * M[c1, b]
+                                A0[k4, b] += w0 * x
+                                A0[k4 + 1, b] += w1 * x
+                            k4 += 2
+                        if k4 < K:
+                            w0 = wlin[e0 + k4 * C + j]
+                            for b in range(nb):
+                                A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
+                            k4 += 1
+                    elif not per_sum and not maxmode:
+                        # four sums at a time: one pass over the child row feeds 4 rows
+                        while k4 + 4 <= K:
+                            w0 = wlin[e0 + k4 * C + j]
+                            w1 = wlin[e0 + (k4 + 1) * C + j]
+                            w2 = wlin[e0 + (k4 + 2) * C + j]
+                            w3 = wlin[e0 + (k4 + 3) * C + j]
+                            for b in range(nb):
+                                x = xr[b]
+                                A0[k4, b] += w0 * x
+                                A0[k4 + 1, b] += w1 * x
+                                A0[k4 + 2, b] += w2 * x
+                                A0[k4 + 3, b] += w3 * x
+                            k4 += 4
+                    for k in range(k4, K):
+                        w = wlin[e0 + k * C + j]
+                        if per_sum:
+                            # branch-free best-child tracking by w_c S_c, in loops with
+                            # at most two written rows (more and LLVM gives up
+                            # vectorising)
+                            if maxmode:
+                                # the best child is the one giving the maximum
+                                jj = np.int32(j)
                                 for b in range(nb):
-                                    x = M[c0, b] * M[c1, b]
-                                    A0[k4, b] += w0 * x
-                                    A0[k4 + 1, b] += w1 * x
-                                    A0[k4 + 2, b] += w2 * x
-                                    A0[k4 + 3, b] += w3 * x
-                                k4 += 4
-                            if k4 + 2 <= K:
-                                w0 = wlin[e0 + k4 * C + j]
-                                w1 = wlin[e0 + (k4 + 1) * C + j]
-                                for b in range(nb):
-                                    x = M[c0, b] * M[c1, b]
-                                    A0[k4, b] += w0 * x
-                                    A0[k4 + 1, b] += w1 * x
-                                k4 += 2
-                            if k4 < K:
-                                w0 = wlin[e0 + k4 * C + j]
-                                for b in range(nb):
-                                    A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
-                                k4 += 1
-                        elif not per_sum and not maxmode:
-                            # four sums at a time: one pass over the child row feeds 4 rows
-                            while k4 + 4 <= K:
-                                w0 = wlin[e0 + k4 * C + j]
-                                w1 = wlin[e0 + (k4 + 1) * C + j]
-                                w2 = wlin[e0 + (k4 + 2) * C + j]
-                                w3 = wlin[e0 + (k4 + 3) * C + j]
-                                for b in range(nb):
-                                    x = xr[b]
-                                    A0[k4, b] += w0 * x
-                                    A0[k4 + 1, b] += w1 * x
-                                    A0[k4 + 2, b] += w2 * x
-                                    A0[k4 + 3, b] += w3 * x
-                                k4 += 4
-                        for k in range(k4, K):
-                            w = wlin[e0 + k * C + j]
-                            if per_sum:
-                                # branch-free best-child tracking by w_c S_c, in loops with
-                                # at most two written rows (more and LLVM gives up
-                                # vectorising)
-                                if maxmode:
-                                    # the best child is the one giving the maximum
-                                    jj = np.int32(j)
-                                    for b in range(nb):
-                                        t = w * xr[b]
-                                        better = t > A0[k, b]
-                                        A0[k, b] = t if better else A0[k, b]
-                                        AI[k, b] = jj if better else AI[k, b]
-                                else:
-                                    for b in range(nb):
-                                        A0[k, b] += w * xr[b]
-                                    _track_weighted(xr, w, j, nb, A1[k], AI[k])
-                            elif maxmode:
-                                for b in range(nb):
-                                    A0[k, b] = max(A0[k, b], w * xr[b])
+                                    t = w * xr[b]
+                                    better = t > A0[k, b]
+                                    A0[k, b] = t if better else A0[k, b]
+                                    AI[k, b] = jj if better else AI[k, b]
                             else:
                                 for b in range(nb):
                                     A0[k, b] += w * xr[b]
-                        j += 1
+                                _track_weighted(xr, w, j, nb, A1[k], AI[k])
+                        elif maxmode:
+                            for b in range(nb):
+                                A0[k, b] = max(A0[k, b], w * xr[b])
+                        else:
+                            for b in range(nb):
+                                A0[k, b] += w * xr[b]
+                    j += 1
                 for k in range(K):
                     n = bn0 + k
                     rn = mrow[n]
-                    if maxmode or nb == 1:
+                    if maxmode:
                         for b in range(nb):
                             M[rn, b] = A0[k, b]
                     else:
@@ -591,7 +469,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, w
                         gmax[b] = max(gmax[b], M[rn, b])
                     if rec:
                         sp = sum_pos[n]
-                        ka = 0 if (nb > 1 and not weighted) else k
+                        ka = k if weighted else 0
                         for b in range(nb):
                             arg[sp, b] = AI[ka, b]
                 bn0 = bn1
@@ -649,7 +527,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
         out_flag[r0 + b] = flag[b]
 
 
-def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow, erow,
+def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow, erow,
                      leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                      maxmode, WS_M, WS_SC,
                      WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag):
@@ -664,7 +542,7 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
-            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin,
+            scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
                             ltab_max, maxmode, False, True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
                             WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)
