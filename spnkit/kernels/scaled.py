@@ -327,20 +327,21 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                     # the child row: a stored row, or a virtual product of stored rows
                     rc = mrow[c]
                     fused = False
+                    # (always into prow: assigning a row view to a variable costs an
+                    # atomic incref + decref per child, ~10 % of the pass)
                     if rc >= 0:
                         if multi:
                             h = egrp[e]
                             for b in range(nb):
                                 prow[b] = M[rc, b] * FAC[h, b]
-                            xr = prow
                         else:
-                            xr = M[rc]
+                            for b in range(nb):
+                                prow[b] = M[rc, b]
                     else:
                         f0 = ptr[c]
                         f1 = ptr[c + 1]
                         c0 = erow[f0]
                         c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
-                        xr = prow
                         if f1 - f0 == 2 and pair_ok:
                             fused = True
                         elif f1 - f0 == 2:
@@ -377,7 +378,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                         if fused:
                             _track_pair(M, c0, c1, -1, -1, j, nb, A1[0], AI[0])
                         else:
-                            _track_row(xr, j, nb, A1[0], AI[0])
+                            _track_row(prow, j, nb, A1[0], AI[0])
                     k4 = 0
                     if fused:
                         # product of two stored rows computed inside the accumulation
@@ -414,7 +415,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                             w2 = wlin[e0 + (k4 + 2) * C + j]
                             w3 = wlin[e0 + (k4 + 3) * C + j]
                             for b in range(nb):
-                                x = xr[b]
+                                x = prow[b]
                                 A0[k4, b] += w0 * x
                                 A0[k4 + 1, b] += w1 * x
                                 A0[k4 + 2, b] += w2 * x
@@ -430,20 +431,20 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 # the best child is the one giving the maximum
                                 jj = np.int32(j)
                                 for b in range(nb):
-                                    t = w * xr[b]
+                                    t = w * prow[b]
                                     better = t > A0[k, b]
                                     A0[k, b] = t if better else A0[k, b]
                                     AI[k, b] = jj if better else AI[k, b]
                             else:
                                 for b in range(nb):
-                                    A0[k, b] += w * xr[b]
-                                _track_weighted(xr, w, j, nb, A1[k], AI[k])
+                                    A0[k, b] += w * prow[b]
+                                _track_weighted(prow, w, j, nb, A1[k], AI[k])
                         elif maxmode:
                             for b in range(nb):
-                                A0[k, b] = max(A0[k, b], w * xr[b])
+                                A0[k, b] = max(A0[k, b], w * prow[b])
                         else:
                             for b in range(nb):
-                                A0[k, b] += w * xr[b]
+                                A0[k, b] += w * prow[b]
                     j += 1
                 for k in range(K):
                     n = bn0 + k
@@ -474,16 +475,12 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                             arg[sp, b] = AI[ka, b]
                 bn0 = bn1
             # renormalise by the power of two just above the group maximum (exact)
+            # (branch-free, so that it vectorises)
             for b in range(nb):
                 e = (gbits[b] >> 23) & 0xFF
-                if e < FLAG_EXPONENT:
-                    flag[b] = 1
-                if e == 0:
-                    SC[g, b] = SCALE_ZERO
-                    fbits[b] = 0
-                else:
-                    SC[g, b] = sstar[b] + (e - 126)
-                    fbits[b] = (253 - e) << 23
+                flag[b] |= np.int32(e < FLAG_EXPONENT)
+                SC[g, b] = SCALE_ZERO if e == 0 else sstar[b] + (e - 126)
+                fbits[b] = 0 if e == 0 else (253 - e) << 23
             for n in range(n0, n1):
                 rn = mrow[n]
                 for b in range(nb):
