@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 
 import spnkit as sk
+from spnkit.compiled import SCALED_CHUNK, UPWARD_CHUNK
 from spnkit.testing import naive_log_likelihood, naive_mpe, random_evidence, random_spn
 
 from .conftest import rng_of, seeds
@@ -151,3 +152,16 @@ def test_random_networks_one_row_at_a_time(seed):
     _check(one, naive_log_likelihood(root, X))
     one = np.array([net.log_max_product(x)[0] for x in _rows(X)])
     _check(one, naive_log_likelihood(root, X, mode="max"))
+
+
+def test_a_single_row_chunk_inside_a_batch():
+    # n = chunk + 1 rows: the last chunk is one row in a workspace of `chunk` columns
+    rng = np.random.default_rng(5)
+    root = cross_net(rng, num_vars=6)
+    net = sk.compile(root)
+    X = random_evidence(root, rng, UPWARD_CHUNK + 1, p_missing=0.3)
+    _check(net.log_likelihood(X), naive_log_likelihood(root, X))
+    Xm = X[:SCALED_CHUNK + 1]
+    done, val = net.mpe(Xm)
+    d1, v1 = net.mpe(Xm[-1:])
+    assert np.array_equal(done[-1], d1[0]) and val[-1] == pytest.approx(v1[0], rel=1e-6)
