@@ -16,8 +16,9 @@ order, so a marginalised sum is exactly 1), written for one row:
 
 Two things decide the speed (measured on the DGSM network, 0.5 ms before):
 
-- indices into the weights and the buffer rows are unsigned: a signed index makes
-  numba check it for wrap-around, and LLVM then turns contiguous loads into gathers;
+- indices into the weights, the buffer rows and the child vector are unsigned (note:
+  int64 + uint64 is int64 in numba): a signed index makes numba check it for
+  wrap-around, and LLVM then turns contiguous loads into gathers;
 - the pass is one function body: every call of a jitted helper with array arguments
   costs an atomic reference-count increment and decrement per array (with helpers per
   group and per block these took 65 % of the time).
@@ -158,8 +159,9 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
                         r = np.uint64(rplan[o + 2])
                         L = rplan[o + 3]
                         o += 4
+                        ju = np.uint64(j0)
                         for t in range(_U0, np.uint64(L)):
-                            prow[j0 + t] = M[r + t, 0]
+                            prow[ju + t] = M[r + t, 0]
                         for _f in range(1, F):
                             r = np.uint64(rplan[o])
                             sz = rplan[o + 1]
@@ -175,7 +177,7 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
                         if h >= 0:
                             fh = FAC[h, 0]
                             for t in range(_U0, np.uint64(L)):
-                                prow[j0 + t] *= fh
+                                prow[ju + t] *= fh
                         j0 += L
                 else:
                     for j in range(C):
