@@ -124,44 +124,44 @@ def row_plan(kind: np.ndarray, child_ptr: np.ndarray, child_idx: np.ndarray,
     return np.concatenate(plan)
 
 
-def _factor_rows(kids, child_ptr, buffer_row, edge_row):
-    """(C, F) buffer rows of the children's factors (a stored child is its own row),
-    or None if the children do not all have the same number of factors."""
-    stored = buffer_row[kids] >= 0
-    if stored.all():
-        return buffer_row[kids][:, None].astype(np.int64)
-    if stored.any():
+def _stored_runs(rows, groups):
+    """Plan of a block of stored children (plain lists: most such blocks are small,
+    where numpy's per-call cost dominates): one segment per run of consecutive rows
+    in one scale group, or None if the runs are too short."""
+    C = len(rows)
+    runs = []
+    s = 0
+    for j in range(1, C + 1):
+        if j == C or rows[j] != rows[j - 1] + 1 or groups[j] != groups[j - 1]:
+            runs.append((groups[s], 1, rows[s], j - s))
+            s = j
+    if len(runs) > 1 and len(runs) * _MIN_SEGMENT > C:
         return None
+    return np.array([len(runs)] + [v for r in runs for v in r], dtype=np.int64)
+
+
+def _block_plan(kids, child_ptr, buffer_row, edge_row, node_grp):
+    C = kids.shape[0]
+    rows = buffer_row[kids]
+    if C == 0 or (rows < 0).any() != (rows < 0).all():
+        return None
+    groups = node_grp[kids] if node_grp is not None else np.full(C, -1)
+    if rows[0] >= 0:
+        return _stored_runs(rows.tolist(), groups.tolist())
+    # virtual products of stored rows, all with the same number of factors F
     fan = child_ptr[kids + 1] - child_ptr[kids]
     F = int(fan[0])
     if np.any(fan != F):
         return None
     R = edge_row[child_ptr[kids][:, None] + np.arange(F)].astype(np.int64)
-    return R if np.all(R >= 0) else None
-
-
-def _block_plan(kids, child_ptr, buffer_row, edge_row, node_grp):
-    C = kids.shape[0]
-    if C == 0:
+    if np.any(R < 0):
         return None
-    R = _factor_rows(kids, child_ptr, buffer_row, edge_row)
-    if R is None:
-        return None
-    H = node_grp[kids].astype(np.int64) if node_grp is not None else np.full(C, -1, np.int64)
-    F = R.shape[1]
-    # next[j]: child j + 1 continues child j's run along the last factor
+    H = groups.astype(np.int64)
+    # the last child of every run along the last factor
     nxt = np.zeros(C, dtype=bool)
     nxt[:-1] = ((R[1:, -1] == R[:-1, -1] + 1) & np.all(R[1:, :-1] == R[:-1, :-1], axis=1)
                 & (H[1:] == H[:-1]))
-    breaks = np.flatnonzero(~nxt)  # last child of every run
-    if F == 1:
-        if breaks.size * _MIN_SEGMENT > C and breaks.size > 1:
-            return None
-        starts = np.concatenate([[0], breaks[:-1] + 1])
-        out = [[breaks.size]]
-        for s, e in zip(starts.tolist(), breaks.tolist()):
-            out.append([H[s], 1, R[s, 0], e - s + 1])
-        return np.array([v for x in out for v in x], dtype=np.int64)
+    breaks = np.flatnonzero(~nxt)
     out = []
     j = 0
     while j < C:
