@@ -31,8 +31,10 @@ Variants (``--variants``, comma separated):
 
 Every ``mixKxM`` name has per-cell factors on every cell (``mixture_patterns=0``, as the
 sessions before local patterns measured them); a trailing ``-patJ`` (after any suffix
-above but ``-subPP``) models the inner patches by ``J`` local patterns
-(``mixture_patterns=J``, :mod:`spnkit_dgsm.patterns`).
+above but ``-subPP``) models the inner patches by ``J`` local patterns shared by a
+member's components (``mixture_patterns=J``, ``mixture_pattern_scope="member"``,
+:mod:`spnkit_dgsm.patterns`); ``-cpatJ``: ``J`` patterns of each component's own
+(``mixture_pattern_scope="component"``).
 """
 
 from __future__ import annotations
@@ -63,13 +65,14 @@ def variant_params(name: str) -> dict[str, Any]:
     """DGSM parameters of a variant name (see the module docstring)."""
     if name == "dense":
         return {"architecture": "dense", "augment_mirror": False}
-    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror|-j1|-sub(\d+))?(-pat(\d+))?", name)
+    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror|-j1|-sub(\d+))?(-(c?)pat(\d+))?", name)
     if not m:
         raise SystemExit(f"unknown variant {name!r}: expected 'dense' or "
-                         "'mixKxM[-noaug|-nomirror|-j1|-subPP][-patJ]'")
+                         "'mixKxM[-noaug|-nomirror|-j1|-subPP][-patJ|-cpatJ]'")
     params: dict[str, Any] = {"architecture": "mixture", "components": int(m[1]),
                               "members": int(m[2]),
-                              "mixture_patterns": int(m[6]) if m[6] else 0}
+                              "mixture_patterns": int(m[7]) if m[7] else 0,
+                              "mixture_pattern_scope": "component" if m[6] else "member"}
     if m[3] == "-noaug":
         params.update(augment_shifts=(), augment_mirror=False)
     elif m[3] == "-nomirror":
@@ -143,7 +146,7 @@ def table(results: dict[str, list[dict[str, float]]]) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--variants", default="dense,mix12x6-noaug,mix12x6-nomirror,mix12x6,mix12x6-pat8")
+    p.add_argument("--variants", default="dense,mix12x6-noaug,mix12x6-nomirror,mix12x6,mix12x6-pat8,mix12x6-cpat2")
     p.add_argument("--folds", type=int, default=4)
     p.add_argument("--seeds", default=str(DEV_SEED),
                    help=f"development buildings (simulator seeds, not {EVAL_SEED})")

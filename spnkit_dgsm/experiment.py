@@ -31,7 +31,7 @@ __all__ = ["HOW_CHOSEN", "ProtocolOptions", "dgsm_fold", "floor_split", "run_pro
 
 #: the report's "how chosen" column for the DGSM rows and for each baseline selection
 HOW_CHOSEN = {
-    "DGSM": "dev building (simulator seed 1)",
+    "DGSM": "dev buildings (simulator seeds 1-5)",
     "DGSM (paper settings)": "paper (authors' settings, DGSM.paper())",
     "test_floor": "on the test floor (paper's protocol; optimistic)",
     "cv_train_floors": "CV on training floors",

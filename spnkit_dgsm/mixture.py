@@ -17,9 +17,10 @@ column and the issue-11 note). A single mixture of ``M*K`` components trained jo
 is worse (the ensemble's gain is variance reduction across independently trained
 members, which joint EM would undo).
 
-With ``patterns > 0`` (the ``DGSM()`` default: 8), the inner rings are cut into polar
-patches and each component holds, per patch, a sum over patterns shared by the member's
-components instead of one factor per cell (:mod:`spnkit_dgsm.patterns`).
+With ``patterns > 0`` (the ``DGSM()`` default: 2, owned by each component), the inner
+rings are cut into polar patches and each component holds, per patch, a sum over
+patterns (its own, or shared by the member's components) instead of one factor per
+cell (:mod:`spnkit_dgsm.patterns`).
 
 Members are trained by :func:`fit_member`: soft EM written with dense matrix
 products over the one-hot cells, the exact E and M steps of spnkit's soft EM on this
@@ -40,7 +41,7 @@ import spnkit
 from spnkit import Indicator, Product, Sum
 
 from .geometry import N_CELLS, N_STATES
-from .patterns import PatternParams, check_patches, fit_pattern_member
+from .patterns import SCOPES, PatternParams, check_patches, fit_pattern_member
 
 __all__ = ["MixtureOptions", "MemberParams", "build_mixture_network", "fit_member",
            "fit_mixture_ensemble", "em_step", "one_hot"]
@@ -65,6 +66,9 @@ class MixtureOptions:
     patterns: int = 0
     #: the patches' cells (disjoint tuples of cell indices), for ``patterns > 0``
     patches: tuple[tuple[int, ...], ...] = ()
+    #: who owns a patch's patterns: ``"member"`` (shared by its components) or
+    #: ``"component"`` (each its own)
+    pattern_scope: str = "member"
 
     def check(self) -> MixtureOptions:
         for name in ("members", "components", "max_iter"):
@@ -77,6 +81,9 @@ class MixtureOptions:
         if self.patterns and not self.patches:
             raise ValueError("mixture patterns: expected patches (tuples of cells) with "
                              f"patterns={self.patterns}, got none")
+        if self.pattern_scope not in SCOPES:
+            raise ValueError(f"mixture pattern_scope: expected one of {SCOPES}, got "
+                             f"{self.pattern_scope!r}")
         if self.patterns and self.subspace < 1:
             raise ValueError("mixture patterns: expected subspace=1 with local patterns "
                              "(patterns=0, DGSM(mixture_patterns=0), for random subspaces), "
@@ -181,7 +188,7 @@ def fit_member(X: np.ndarray, opts: MixtureOptions, rng: np.random.Generator,
     if opts.patterns:
         lw, lt, pats, history = fit_pattern_member(
             X, opts.components, opts.patterns, check_patches(opts.patches, n_cells),
-            opts.smoothing, opts.max_iter, opts.tol, rng, n_states)
+            opts.smoothing, opts.max_iter, opts.tol, rng, n_states, opts.pattern_scope)
         return MemberParams(lw, lt, history, None, pats)
     cells = shared = None
     if opts.subspace < 1:
@@ -236,13 +243,17 @@ def _components(mem: MemberParams, cells: Sequence[int], ind: list, order: list)
         for p in pats.patches:
             inner[p] = True
         cells = [v for v in cells if not inner[v]]
-        shared = [_pattern_products(p, lphi, ind, order)
-                  for p, lphi in zip(pats.patches, pats.log_phi)]
+        own = pats.scope == "component"
+        if not own:  # one set of pattern products per patch, children of every component
+            shared = [_pattern_products(p, lphi, ind, order)
+                      for p, lphi in zip(pats.patches, pats.log_phi)]
     comps = []
     for k in range(theta.shape[0]):
         sums = [Sum(ind[v], theta[k, v]) for v in cells]
         if pats is not None:
-            sums += [Sum(prods, np.exp(pats.log_rho[k, g])) for g, prods in enumerate(shared)]
+            prods = [_pattern_products(p, lphi[k], ind, order)
+                     for p, lphi in zip(pats.patches, pats.log_phi)] if own else shared
+            sums += [Sum(pr, np.exp(pats.log_rho[k, g])) for g, pr in enumerate(prods)]
         comps.append(Product(sums))
         order.extend(sums)
         order.append(comps[-1])

@@ -104,12 +104,13 @@ class DGSM(ClassifierMixin, BaseEstimator):
         The ``"mixture"`` architecture: share of the cells each member's components
         model, drawn at random per member (random subspaces); the member models its
         other cells by one factorised distribution. ``1.0``: every cell.
-    mixture_patterns:
+    mixture_patterns, mixture_pattern_scope:
         The ``"mixture"`` architecture: local patterns per inner patch
         (:mod:`spnkit_dgsm.patterns`): the inner rings (to 1.46 m) are cut into 21 polar
-        patches (3 ring bands x 45-degree sectors); each member has this many patterns per
-        patch, shared by its components, and a component holds a sum over each patch's
-        patterns instead of one factor per cell. ``0``: per-cell factors on every cell.
+        patches (3 ring bands x 45-degree sectors), and a component holds, per patch, a
+        sum over this many patterns instead of one factor per cell; the patterns belong
+        to each component (``"component"``, the default) or are shared by a member's
+        components (``"member"``). ``mixture_patterns=0``: per-cell factors on every cell.
     config:
         ``architecture="dense"`` only. Path to a DSL config (TOML/YAML) or a config
         dict; ``None`` uses the packaged ``dgsm.toml`` (8 views; per view dense: 1
@@ -201,7 +202,8 @@ class DGSM(ClassifierMixin, BaseEstimator):
         mixture_smoothing: float = 1.0,
         mixture_iter: int = 50,
         mixture_subspace: float = 1.0,
-        mixture_patterns: int = 8,
+        mixture_patterns: int = 2,
+        mixture_pattern_scope: str = "component",
         views: int | None = None,
         view_mixtures: int | None = None,
         view_top_sums: int | None = None,
@@ -242,6 +244,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         self.mixture_iter = mixture_iter
         self.mixture_subspace = mixture_subspace
         self.mixture_patterns = mixture_patterns
+        self.mixture_pattern_scope = mixture_pattern_scope
         self.views = views
         self.view_mixtures = view_mixtures
         self.view_top_sums = view_top_sums
@@ -421,7 +424,8 @@ class DGSM(ClassifierMixin, BaseEstimator):
         opts = MixtureOptions(members=self.members, components=self.components,
                               smoothing=self.mixture_smoothing, max_iter=self.mixture_iter,
                               subspace=self.mixture_subspace, patterns=self.mixture_patterns,
-                              patches=ring_patches() if self.mixture_patterns else ())
+                              patches=ring_patches() if self.mixture_patterns else (),
+                              pattern_scope=self.mixture_pattern_scope)
         members = fit_mixture_ensemble(grids, y.astype(np.int64), n_classes, opts,
                                        seed=self.seed, progress=self.verbose)
         self.class_var_ = N_CELLS

@@ -5,18 +5,22 @@ factors. In the inner rings that over-counts: the rings next to the robot are 4-
 wide, so dozens of cells see the same chair leg, and a product of per-cell factors
 counts that one piece of evidence dozens of times, while the walls that carry a room's
 size sit in the outer rings. With local patterns the inner rings are cut into polar
-patches (:func:`ring_patches`: ring bands times 45-degree sectors). Each member has
-``J`` patterns per patch (a product of per-cell factors over the patch's cells), shared
-by the member's ``K`` components; a component holds, per patch, a sum over the patch's
-patterns with its own weights, and per-cell factors on the outer cells::
+patches (:func:`ring_patches`: ring bands times 45-degree sectors). A component holds,
+per patch, a sum over ``J`` patterns (each a product of per-cell factors over the
+patch's cells) with its own weights, and per-cell factors on the outer cells::
 
     component_k = prod_{outer v} sum_s theta_kvs [x_v=s]
-                  * prod_g sum_j rho_kgj prod_{v in g} sum_s phi_gjvs [x_v=s]
+                  * prod_g sum_j rho_kgj prod_{v in g} sum_s phi_(k)gjvs [x_v=s]
 
-A patch then costs a component one pattern choice, not one factor per cell, and the
-pattern products, shared by all components of the member, model the cells of a patch
-together. It is still one valid SPN (the patches and the outer cells are disjoint; the
-pattern products are shared children), trained by the exact soft EM of that network,
+The patterns are each component's own (``scope="component"``, the ``DGSM()`` default)
+or shared by the member's ``K`` components (``scope="member"``: ``phi_gjvs``, the
+pattern products are shared children). A patch then costs a component one pattern
+choice, not one factor per cell, and a pattern models the cells of a patch together.
+On the development buildings, shared patterns (8 per patch) gained the most
+classification but lost novelty AUC (0.04); each component's own 2 patterns kept the
+AUC (-0.01) with most of the gain (see ``spnkit_dgsm.selection``). It is still one
+valid SPN (the patches and the outer cells are disjoint), trained by the exact soft EM
+of that network,
 written with matrix products like :func:`spnkit_dgsm.mixture.em_step`
 (``tests/dgsm/test_patterns.py`` checks one step against ``CompiledSPN.fit``).
 """
@@ -31,7 +35,7 @@ from scipy.special import logsumexp
 
 from .geometry import N_ANGLES, N_RINGS, N_STATES
 
-__all__ = ["DEFAULT_BANDS", "PatternParams", "check_patches", "fit_pattern_member",
+__all__ = ["DEFAULT_BANDS", "SCOPES", "PatternParams", "check_patches", "fit_pattern_member",
            "pattern_em_step", "ring_patches"]
 
 #: the inner ring bands of the default patches (rings [start, stop)): 0.30-0.65 m,
@@ -41,15 +45,22 @@ DEFAULT_BANDS: tuple[tuple[int, int], ...] = ((0, 6), (6, 9), (9, 12))
 DEFAULT_SECTOR_BINS = 8
 
 
+#: who owns a patch's patterns: the member (shared by its components) or each component
+SCOPES = ("member", "component")
+
+
 @dataclass
 class PatternParams:
-    """A member's local patterns: ``patches[g]`` cell indices of patch ``g``,
-    ``log_phi[g]`` (J, len(patches[g]), n_states) its patterns, ``log_rho`` (K, G, J)
-    each component's log weights over each patch's patterns."""
+    """A member's local patterns: ``patches[g]`` cell indices of patch ``g``;
+    ``log_phi[g]`` its patterns, (J, len(patches[g]), n_states) with ``scope="member"``
+    (shared by the member's components) or (K, J, len(patches[g]), n_states) with
+    ``scope="component"`` (each component its own); ``log_rho`` (K, G, J) each
+    component's log weights over each patch's patterns."""
 
     patches: tuple[np.ndarray, ...]
     log_phi: tuple[np.ndarray, ...]
     log_rho: np.ndarray
+    scope: str = "member"
 
 
 def ring_patches(bands: Sequence[tuple[int, int]] = DEFAULT_BANDS,
@@ -111,10 +122,11 @@ class _Split:
 
 
 def _m_step(d: _Split, rk: np.ndarray, stats: list[tuple[np.ndarray, np.ndarray]],
-            smoothing: float, n_states: int, prev: tuple | None = None) -> tuple:
+            smoothing: float, n_states: int, scope: str, prev: tuple | None = None) -> tuple:
     """(log w (K,), log theta of the outer cells (K, n_outer, S), log phi per patch,
     log rho (K, G, J)) from the component responsibilities ``rk`` (N, K) and, per patch,
-    (each row's pattern responsibilities (N, J), the pattern counts per component
+    (each row's responsibility for each pattern (N, J), or for each (component, pattern)
+    pair (N, K * J) with ``scope="component"``; the pattern counts per component
     (K, J)); a missing cell counts its states in proportion to the previous parameters
     ``prev`` (the soft-EM expected counts)."""
     k = rk.shape[1]
@@ -123,84 +135,113 @@ def _m_step(d: _Split, rk: np.ndarray, stats: list[tuple[np.ndarray, np.ndarray]
         counts += (rk.T @ d.mo).astype(np.float64)[..., None] * np.exp(prev[1])
     log_theta = _normalise(counts + smoothing)
     phis, rhos = [], []
-    for g, (xg, (wj, rho_counts)) in enumerate(zip(d.xg, stats)):
-        c = (wj.T @ xg).astype(np.float64).reshape(wj.shape[1], -1, n_states)
+    for g, (xg, (cols, rho_counts)) in enumerate(zip(d.xg, stats)):
+        c = (cols.T @ xg).astype(np.float64).reshape(cols.shape[1], -1, n_states)
         if prev is not None and d.mg is not None:
-            c += (wj.T @ d.mg[g]).astype(np.float64)[..., None] * np.exp(prev[2][g])
-        phis.append(_normalise(c + smoothing))
+            old = np.exp(prev[2][g]).reshape(c.shape)
+            c += (cols.T @ d.mg[g]).astype(np.float64)[..., None] * old
+        shape = rho_counts.shape + c.shape[1:] if scope == "component" else c.shape
+        phis.append(_normalise(c + smoothing).reshape(shape))
         rhos.append(_normalise(rho_counts + smoothing))
     w = rk.sum(axis=0, dtype=np.float64) + smoothing
     return np.log(w / w.sum()), log_theta, tuple(phis), np.stack(rhos, axis=1)
 
 
-def _e_step(d: _Split, params: tuple) -> tuple[np.ndarray, list, float]:
-    """(component responsibilities (N, K), the M step's per-patch statistics, mean
-    log-likelihood).
+def _member_patch(xg: np.ndarray, lphi: np.ndarray, lrho: np.ndarray):
+    """Patterns shared by the components. With ``E[n, j] = exp(log P(x_g | pattern j) -
+    max_j)`` (N, J) and the weights ``rho`` (K, J) in linear space, ``P(x_g | k) =
+    exp(max) (E @ rho.T)``, and the expected counts follow from two more matrix
+    products, so no (N, K, J) array is formed: pattern j of row n gets
+    ``E[n, j] ((rk / S) @ rho)[n, j]``, and component k's count of pattern j is
+    ``rho[k, j] ((rk / S).T @ E)[k, j]``, where ``S = E @ rho.T``. ``E`` is at most 1
+    with a 1 in every row, so ``S`` >= the smallest pattern weight (> 0 by the
+    smoothing): nothing underflows. Returns (log P(x_g | k) (N, K), stats(rk))."""
+    lg = (xg @ lphi.reshape(len(lphi), -1).T.astype(np.float32)).astype(np.float64)
+    top = lg.max(axis=1, keepdims=True)
+    e = np.exp(lg - top)                                             # (N, J)
+    rho = np.exp(lrho)                                               # (K, J)
+    s = e @ rho.T                                                    # (N, K)
 
-    Per patch, with ``E[n, j] = exp(log P(x_g | pattern j) - max_j)`` (N, J) and the
-    pattern weights ``rho`` (K, J) in linear space, ``P(x_g | k) = exp(max) (E @ rho.T)``,
-    and the expected counts follow from two more matrix products, so no (N, K, J)
-    array is formed: pattern j of row n gets ``E[n, j] ((rk / S) @ rho)[n, j]``, and
-    component k's count of pattern j is ``rho[k, j] ((rk / S).T @ E)[k, j]``, where
-    ``S = E @ rho.T``. ``E`` is at most 1 with a 1 in every row, so ``S`` >= the
-    smallest pattern weight (> 0 by the smoothing): nothing underflows.
-    """
+    def stats(rk):
+        q = rk / s
+        return (e * (q @ rho)).astype(np.float32), rho * (q.T @ e)
+    return top + np.log(s), stats
+
+
+def _component_patch(xg: np.ndarray, lphi: np.ndarray, lrho: np.ndarray):
+    """Each component's own patterns (lphi (K, J, n, S)): the (N, K, J) posterior of
+    the pattern given the component. Returns (log P(x_g | k) (N, K), stats(rk))."""
+    k, j = lrho.shape
+    cl = (xg @ lphi.reshape(k * j, -1).T.astype(np.float32)).astype(np.float64)
+    cl = cl.reshape(len(xg), k, j) + lrho[None]
+    top = cl.max(axis=2, keepdims=True)
+    e = np.exp(cl - top)
+    total = e.sum(axis=2, keepdims=True)
+
+    def stats(rk):
+        w = rk[:, :, None] * (e / total)                             # (N, K, J)
+        return w.reshape(len(xg), k * j).astype(np.float32), w.sum(axis=0)
+    return (top + np.log(total))[..., 0], stats
+
+
+def _e_step(d: _Split, params: tuple, scope: str) -> tuple[np.ndarray, list, float]:
+    """(component responsibilities (N, K), the M step's per-patch statistics, mean
+    log-likelihood)."""
     lw, lto, lphi, lrho = params
     k = len(lw)
     tot = (d.xo @ lto.reshape(k, -1).T.astype(np.float32)).astype(np.float64) + lw
-    parts = []
+    patch = _component_patch if scope == "component" else _member_patch
+    finish = []
     for g, xg in enumerate(d.xg):
-        lg = (xg @ lphi[g].reshape(len(lphi[g]), -1).T.astype(np.float32)).astype(np.float64)
-        top = lg.max(axis=1, keepdims=True)
-        e = np.exp(lg - top)                                         # (N, J)
-        rho = np.exp(lrho[:, g, :])                                  # (K, J)
-        s = e @ rho.T                                                # (N, K)
-        tot += top + np.log(s)
-        parts.append((e, rho, s))
+        ll_g, stats = patch(xg, lphi[g], lrho[:, g, :])
+        tot += ll_g
+        finish.append(stats)
     ll = logsumexp(tot, axis=1)
     rk = np.exp(tot - ll[:, None])
-    stats = []
-    for e, rho, s in parts:
-        q = rk / s                                                   # (N, K)
-        stats.append(((e * (q @ rho)).astype(np.float32), rho * (q.T @ e)))
-    return rk.astype(np.float32), stats, float(ll.mean())
+    return rk.astype(np.float32), [f(rk) for f in finish], float(ll.mean())
 
 
-def _random_stats(rk: np.ndarray, patterns: int, n_patches: int,
+def _random_stats(rk: np.ndarray, patterns: int, n_patches: int, scope: str,
                   rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:
     """The M step's per-patch statistics of random (Dirichlet) pattern responsibilities
     given each component."""
     out = []
     for _ in range(n_patches):
         w = rk[:, :, None] * rng.dirichlet(np.ones(patterns), size=rk.shape).astype(np.float32)
-        out.append((w.sum(axis=1), w.sum(axis=0, dtype=np.float64)))
+        cols = w.reshape(len(w), -1) if scope == "component" else w.sum(axis=1)
+        out.append((cols, w.sum(axis=0, dtype=np.float64)))
     return out
 
 
 def pattern_em_step(X: np.ndarray, params: tuple, patches: tuple[np.ndarray, ...],
-                    smoothing: float, n_states: int = N_STATES) -> tuple[tuple, float]:
+                    smoothing: float, n_states: int = N_STATES,
+                    scope: str = "member") -> tuple[tuple, float]:
     """One soft-EM iteration from ``params`` = (log w, log theta outer, log phi per
     patch, log rho); returns (new params, mean log-likelihood before the step)."""
     d = _Split(X, patches, n_states)
-    rk, stats, ll = _e_step(d, params)
-    return _m_step(d, rk, stats, smoothing, n_states, params), ll
+    rk, stats, ll = _e_step(d, params, scope)
+    return _m_step(d, rk, stats, smoothing, n_states, scope, params), ll
 
 
 def fit_pattern_member(X: np.ndarray, components: int, patterns: int,
                        patches: tuple[np.ndarray, ...], smoothing: float, max_iter: int,
-                       tol: float, rng: np.random.Generator, n_states: int = N_STATES):
-    """Soft EM of one member with local patterns from random (Dirichlet)
-    responsibilities. Returns (log w, log theta (K, n_cells, S) with each patch cell's
-    component marginal, PatternParams, history)."""
+                       tol: float, rng: np.random.Generator, n_states: int = N_STATES,
+                       scope: str = "member"):
+    """Soft EM of one member with local patterns (owned by ``scope``: one of
+    :data:`SCOPES`) from random (Dirichlet) responsibilities. Returns (log w, log theta
+    (K, n_cells, S) with each patch cell's component marginal, PatternParams,
+    history)."""
+    if scope not in SCOPES:
+        raise ValueError(f"pattern scope: expected one of {SCOPES}, got {scope!r}")
     d = _Split(X, patches, n_states)
     n = len(X)
     rk = rng.dirichlet(np.ones(components), size=n).astype(np.float32)
-    params = _m_step(d, rk, _random_stats(rk, patterns, len(patches), rng), smoothing,
-                     n_states)
+    params = _m_step(d, rk, _random_stats(rk, patterns, len(patches), scope, rng), smoothing,
+                     n_states, scope)
     history: list[float] = []
     for _ in range(max_iter):
-        rk, stats, ll = _e_step(d, params)
-        params = _m_step(d, rk, stats, smoothing, n_states, params)
+        rk, stats, ll = _e_step(d, params, scope)
+        params = _m_step(d, rk, stats, smoothing, n_states, scope, params)
         history.append(ll)
         if len(history) > 1 and abs(history[-1] - history[-2]) < tol:
             break
@@ -209,5 +250,6 @@ def fit_pattern_member(X: np.ndarray, components: int, patterns: int,
     log_theta = np.empty((components, n_cells, n_states))
     log_theta[:, d.outer] = lto
     for g, p in enumerate(patches):  # a patch cell's marginal under each component
-        log_theta[:, p] = logsumexp(lrho[:, g, :, None, None] + lphi[g][None], axis=1)
-    return lw, log_theta, PatternParams(patches, lphi, lrho), history
+        phi = lphi[g] if scope == "component" else lphi[g][None]
+        log_theta[:, p] = logsumexp(lrho[:, g, :, None, None] + phi, axis=1)
+    return lw, log_theta, PatternParams(patches, lphi, lrho, scope), history

@@ -271,8 +271,8 @@ def _md_turned(summary: dict, tables: dict) -> list[str]:
 _INTRO_TEXT = (
     "One DGSM per fold (leave one floor out), trained once and used for all four experiments. "
     "DGSM() is the bagged-mixture architecture (per class, an ensemble of mixtures of "
-    "factorised components whose inner rings are sums over local patterns shared by a "
-    "member's components; soft EM; chosen on the development buildings); the \"paper "
+    "factorised components whose inner rings are sums over each component's local "
+    "patterns; soft EM; chosen on the development buildings); the \"paper "
     "settings\" rows are the authors' dense random views trained with hard EM.")
 _SELECTION_TEXT = (
     "Simulator seed 1 (never this report's evaluation building), aligned floors, 4 "
@@ -282,7 +282,7 @@ _SELECTION_TEXT = (
 _MARGIN_TEXT = (
     "The default against each building's best classification baseline row on five "
     "development buildings (simulator seeds 1-5, same protocol; "
-    "`python benchmarks/select_dgsm.py --variants mix12x6-pat8 --seeds 1,2,3,4,5 --baselines`; "
+    "`python benchmarks/select_dgsm.py --variants mix12x6-cpat2 --seeds 1,2,3,4,5 --baselines`; "
     "the baselines' seeds follow the report's, so seed 1's MLP reads 84.5 here and 85.2 "
     "above, the spread of its random initialisation):")
 

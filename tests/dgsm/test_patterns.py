@@ -23,12 +23,19 @@ PATCHES = (np.array([0, 1]), np.array([3]))  # cells 2 and 4 stay per-cell facto
 OUTER = np.array([2, 4])
 
 
-def _random_member(rng):
+def _random_member(rng, scope="member"):
     theta = rng.dirichlet(np.ones(N_STATES), size=(K, N_CELLS))
-    phi = tuple(np.log(rng.dirichlet(np.ones(N_STATES), size=(J, len(p)))) for p in PATCHES)
+    lead = (K, J) if scope == "component" else (J,)
+    phi = tuple(np.log(rng.dirichlet(np.ones(N_STATES), size=lead + (len(p),)))
+                for p in PATCHES)
     rho = np.log(rng.dirichlet(np.ones(J), size=(K, len(PATCHES))))
     return MemberParams(np.log(rng.dirichlet(np.ones(K))), np.log(theta), [], None,
-                        PatternParams(PATCHES, phi, rho))
+                        PatternParams(PATCHES, phi, rho, scope))
+
+
+def _phi(pats, g, k):
+    """Component k's patterns of patch g, (J, cells, S), whoever owns them."""
+    return pats.log_phi[g][k] if pats.scope == "component" else pats.log_phi[g]
 
 
 def _closed_form(ens, prior, x, y):
@@ -40,15 +47,16 @@ def _closed_form(ens, prior, x, y):
                                                       for v in OUTER if x[v] >= 0])
             for g, cells in enumerate(pats.patches):
                 p *= sum(np.exp(pats.log_rho[k, g, j]) * np.prod(
-                    [np.exp(pats.log_phi[g][j, i, x[v]]) for i, v in enumerate(cells)
+                    [np.exp(_phi(pats, g, k)[j, i, x[v]]) for i, v in enumerate(cells)
                      if x[v] >= 0]) for j in range(J))
             total += p / len(ens[y])
     return np.log(prior[y] * total)
 
 
-def test_pattern_network_is_valid_normalised_and_matches_the_closed_form():
+@pytest.mark.parametrize("scope", ["member", "component"])
+def test_pattern_network_is_valid_normalised_and_matches_the_closed_form(scope):
     rng = np.random.default_rng(0)
-    members = [[_random_member(rng) for _ in range(2)] for _ in range(N_CLASSES)]
+    members = [[_random_member(rng, scope) for _ in range(2)] for _ in range(N_CLASSES)]
     prior = np.array([0.4, 0.6])
     net = build_mixture_network(members, prior, n_cells=N_CELLS, n_states=N_STATES)
     spnkit.validate(net.to_ir())
@@ -64,9 +72,10 @@ def test_pattern_network_is_valid_normalised_and_matches_the_closed_form():
         _closed_form(members, prior, x[0, :N_CELLS].astype(int), int(x[0, -1])), rel=1e-6)
 
 
-def test_pattern_em_step_equals_spnkit_soft_em_on_the_assembled_network():
+@pytest.mark.parametrize("scope", ["member", "component"])
+def test_pattern_em_step_equals_spnkit_soft_em_on_the_assembled_network(scope):
     rng = np.random.default_rng(1)
-    members = [[_random_member(rng)] for _ in range(N_CLASSES)]
+    members = [[_random_member(rng, scope)] for _ in range(N_CLASSES)]
     net = build_mixture_network(members, np.array([0.5, 0.5]), n_cells=N_CELLS,
                                 n_states=N_STATES)
     grids = rng.integers(0, N_STATES, size=(40, N_CELLS))
@@ -80,7 +89,8 @@ def test_pattern_em_step_equals_spnkit_soft_em_on_the_assembled_network():
         start = (mem.log_weights, mem.log_theta[:, OUTER], mem.patterns.log_phi,
                  mem.patterns.log_rho)
         (lw, lto, lphi, lrho), _ = pattern_em_step(one_hot(grids[y == c]), start, PATCHES,
-                                                   0.5, N_STATES)
+                                                   0.5, N_STATES, scope)
+        got = PatternParams(PATCHES, lphi, lrho, scope)
         mix = next(ch for ch in root.children[c].children if ch.kind == "sum")
         np.testing.assert_allclose(mix.weights, np.exp(lw), rtol=1e-5)
         for k, comp in enumerate(mix.children):
@@ -90,19 +100,21 @@ def test_pattern_em_step_equals_spnkit_soft_em_on_the_assembled_network():
                 np.testing.assert_allclose(ps.weights, np.exp(lrho[k, g]), rtol=1e-5)
                 for j, prod in enumerate(ps.children):
                     np.testing.assert_allclose([s.weights for s in prod.children],
-                                               np.exp(lphi[g][j]), rtol=1e-5)
+                                               np.exp(_phi(got, g, k)[j]), rtol=1e-5)
 
 
-def test_fit_member_with_patterns_recovers_a_known_mixture():
+@pytest.mark.parametrize("scope", ["member", "component"])
+def test_fit_member_with_patterns_recovers_a_known_mixture(scope):
     """Two components; cells 0-1 copy one hidden pattern per row (a patch models that
-    joint), whose odds depend on the component; cells 2-4 follow the component."""
+    joint), whose odds depend on the component; cells 2-7 follow the component."""
     rng = np.random.default_rng(2)
     z = rng.random(1500) < 0.3
     pat = np.where(rng.random(1500) < np.where(z, 0.8, 0.2), 0, 2)
-    outer = np.where(rng.random((1500, 3)) < 0.9, z[:, None], ~z[:, None]).astype(int)
+    outer = np.where(rng.random((1500, 6)) < 0.95, z[:, None], ~z[:, None]).astype(int)
     grids = np.c_[pat, pat, outer]
     opts = MixtureOptions(components=2, patterns=2, patches=((0, 1),), smoothing=0.1,
-                          max_iter=200, tol=1e-9)  # no early stop near the symmetric start
+                          max_iter=200, tol=1e-9,  # no early stop near the symmetric start
+                          pattern_scope=scope)
     fit = fit_member(one_hot(grids), opts, np.random.default_rng(0))
     k1 = int(np.argmax(np.exp(fit.log_theta[:, 2, 1])))  # the component of z = 1
     assert np.exp(fit.log_weights[k1]) == pytest.approx(0.3, abs=0.05)
@@ -110,7 +122,7 @@ def test_fit_member_with_patterns_recovers_a_known_mixture():
     np.testing.assert_allclose(np.exp(fit.log_theta[k1, 0, [0, 2]]), [0.8, 0.2], atol=0.06)
     np.testing.assert_allclose(np.exp(fit.log_theta[1 - k1, 0, [0, 2]]), [0.2, 0.8], atol=0.06)
     # and the two patterns are the two joint states of the patch
-    phi = np.exp(fit.patterns.log_phi[0])  # (J, 2 cells, S)
+    phi = np.exp(_phi(fit.patterns, 0, k1))  # (J, 2 cells, S)
     assert sorted(np.argmax(phi[:, 0], axis=1)) == [0, 2]
     assert np.all(np.argmax(phi[:, 0], axis=1) == np.argmax(phi[:, 1], axis=1))
 
@@ -133,3 +145,5 @@ def test_patches_and_options_are_checked():
         MixtureOptions(patterns=4, patches=((0,),), subspace=0.5).check()
     with pytest.raises(ValueError, match="patterns: expected an integer"):
         MixtureOptions(patterns=-1).check()
+    with pytest.raises(ValueError, match="pattern_scope: expected one of"):
+        MixtureOptions(pattern_scope="class").check()

@@ -136,7 +136,7 @@ def test_protocol_and_report_on_a_tiny_two_floor_set(tmp_path):
     assert "Turned frames (robustness)" in sections
     assert cls["DGSM (paper settings)"][3] == "92.7 ± 6.2"
     assert cls["DGSM (paper settings)"][4].startswith("paper")
-    assert cls["DGSM"][3] == "" and cls["DGSM"][4] == "dev building (simulator seed 1)"
+    assert cls["DGSM"][3] == "" and cls["DGSM"][4] == "dev buildings (simulator seeds 1-5)"
     assert nov["DGSM (paper settings)"][3] == "0.81" and cmp_["DGSM (MPE, as in the paper)"][3] == "77.14 ± 1"
     # paper rows this run did not make still show the paper's numbers
     assert cls["SVM (geometric features) (not run)"][3] == "85.9 ± 5.4"
