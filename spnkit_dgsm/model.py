@@ -107,7 +107,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
     mixture_patterns, mixture_pattern_scope:
         The ``"mixture"`` architecture: local patterns per inner patch
         (:mod:`spnkit_dgsm.patterns`): the inner rings (to 1.46 m) are cut into 21 polar
-        patches (3 ring bands x 45-degree sectors), and a component holds, per patch, a
+        patches (3 ring bands x sectors of 8 angle bins), and a component holds, per patch, a
         sum over this many patterns instead of one factor per cell; the patterns belong
         to each component (``"component"``, the default) or are shared by a member's
         components (``"member"``). ``mixture_patterns=0``: per-cell factors on every cell.

@@ -5,7 +5,7 @@ factors. In the inner rings that over-counts: the rings next to the robot are 4-
 wide, so dozens of cells see the same chair leg, and a product of per-cell factors
 counts that one piece of evidence dozens of times, while the walls that carry a room's
 size sit in the outer rings. With local patterns the inner rings are cut into polar
-patches (:func:`ring_patches`: ring bands times 45-degree sectors). A component holds,
+patches (:func:`ring_patches`: ring bands times sectors of 8 angle bins). A component holds,
 per patch, a sum over ``J`` patterns (each a product of per-cell factors over the
 patch's cells) with its own weights, and per-cell factors on the outer cells::
 
@@ -41,7 +41,9 @@ __all__ = ["DEFAULT_BANDS", "SCOPES", "PatternParams", "check_patches", "fit_pat
 #: the inner ring bands of the default patches (rings [start, stop)): 0.30-0.65 m,
 #: 0.65-0.97 m and 0.97-1.46 m from the robot
 DEFAULT_BANDS: tuple[tuple[int, int], ...] = ((0, 6), (6, 9), (9, 12))
-#: angle bins per patch: 45 degrees, the paper's view width
+#: angle bins per patch (51.4 degrees). Note: 56 bins hold 7 such sectors, so the 180-degree
+#: turn of the augmentation moves patch borders by half a sector; 7 bins (45 degrees, the
+#: paper's view width) would map sectors onto sectors: not measured yet
 DEFAULT_SECTOR_BINS = 8
 
 
