@@ -238,7 +238,7 @@ def _components(mem: MemberParams, cells: Sequence[int], ind: list, order: list)
     """(component products over ``cells``, their weights); nodes appended to ``order``."""
     theta = np.exp(mem.log_theta)
     pats = mem.patterns
-    if pats is not None:  # the patch cells come from the member's shared patterns
+    if pats is not None:  # the patch cells come from the patterns (the member's or their own)
         inner = np.zeros(theta.shape[1], bool)
         for p in pats.patches:
             inner[p] = True

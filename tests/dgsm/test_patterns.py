@@ -9,8 +9,13 @@ import numpy as np
 import pytest
 
 import spnkit
-from spnkit_dgsm.mixture import MemberParams, MixtureOptions, build_mixture_network, fit_member
-from spnkit_dgsm.mixture import one_hot
+from spnkit_dgsm.mixture import (
+    MemberParams,
+    MixtureOptions,
+    build_mixture_network,
+    fit_member,
+    one_hot,
+)
 from spnkit_dgsm.patterns import (
     PatternParams,
     check_patches,
