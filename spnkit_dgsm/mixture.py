@@ -40,6 +40,13 @@ from scipy.special import logsumexp
 import spnkit
 from spnkit import Indicator, Product, Sum
 
+from .factorised import (
+    component_log_likelihood,
+    factorised_m_step,
+    missing_cells,
+    one_hot,
+    stopped,
+)
 from .geometry import N_CELLS, N_STATES
 from .patterns import SCOPES, PatternParams, check_patches, fit_pattern_member
 
@@ -112,46 +119,6 @@ class MemberParams:
     patterns: PatternParams | None = None
 
 
-def one_hot(grids: np.ndarray, n_states: int = N_STATES) -> np.ndarray:
-    """(N, ...) integer states -> (N, cells * n_states) float32; -1 (missing) -> all 0.
-
-    A missing cell adds 0 to ``X @ log theta``: it is summed out (its states'
-    probabilities sum to 1).
-    """
-    flat = np.asarray(grids).reshape(len(grids), -1)
-    return (flat[..., None] == np.arange(n_states)).astype(np.float32).reshape(len(flat), -1)
-
-
-def missing_cells(X: np.ndarray, n_states: int = N_STATES) -> np.ndarray | None:
-    """(N, cells) float32 mask of the missing cells of one-hot rows, or None if none is."""
-    miss = X.reshape(len(X), -1, n_states).sum(axis=-1) == 0
-    return miss.astype(np.float32) if miss.any() else None
-
-
-def _m_step(X: np.ndarray, resp: np.ndarray, n_states: int, smoothing: float,
-            log_theta: np.ndarray | None = None,
-            missing: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(log weights, log theta) from responsibilities (N, K); Dirichlet ``smoothing`` on
-    every sum, as spnkit's M step (counts + smoothing, normalised). A missing cell
-    (all-zero one-hot) counts its states in proportion to the current ``log_theta``
-    (its posterior given the component), as the soft-EM expected counts do."""
-    k = resp.shape[1]
-    counts = (resp.T @ X).astype(np.float64).reshape(k, -1, n_states)
-    if log_theta is not None and missing is not None:
-        counts += (resp.T @ missing).astype(np.float64)[..., None] * np.exp(log_theta)
-    counts += smoothing
-    log_theta = np.log(counts / counts.sum(axis=-1, keepdims=True))
-    w = resp.sum(axis=0, dtype=np.float64) + smoothing
-    return np.log(w / w.sum()), log_theta
-
-
-def component_log_likelihood(X: np.ndarray, log_weights: np.ndarray,
-                             log_theta: np.ndarray) -> np.ndarray:
-    """log w_k + log P(x | k): (N, K) for one-hot rows ``X`` (:func:`one_hot`)."""
-    k = log_theta.shape[0]
-    return X @ log_theta.reshape(k, -1).T.astype(np.float32) + log_weights
-
-
 def em_step(X: np.ndarray, log_weights: np.ndarray, log_theta: np.ndarray,
             smoothing: float, missing: np.ndarray | None = None,
             ) -> tuple[np.ndarray, np.ndarray, float]:
@@ -160,7 +127,7 @@ def em_step(X: np.ndarray, log_weights: np.ndarray, log_theta: np.ndarray,
     ll = component_log_likelihood(X, log_weights, log_theta).astype(np.float64)
     tot = logsumexp(ll, axis=1)
     resp = np.exp(ll - tot[:, None]).astype(np.float32)
-    lw, lt = _m_step(X, resp, log_theta.shape[-1], smoothing, log_theta, missing)
+    lw, lt = factorised_m_step(X, resp, log_theta.shape[-1], smoothing, log_theta, missing)
     return lw, lt, float(tot.mean())
 
 
@@ -194,9 +161,9 @@ def fit_member(X: np.ndarray, opts: MixtureOptions, rng: np.random.Generator,
     if opts.subspace < 1:
         cells = rng.random(n_cells) < opts.subspace
         ones = np.ones((X.shape[0], 1), np.float32)
-        shared = _m_step(X, ones, n_states, opts.smoothing)[1][0]
+        shared = factorised_m_step(X, ones, n_states, opts.smoothing)[1][0]
     resp = rng.dirichlet(np.ones(opts.components), size=X.shape[0]).astype(np.float32)
-    lw, lt = _m_step(X, resp, n_states, opts.smoothing)
+    lw, lt = factorised_m_step(X, resp, n_states, opts.smoothing)
     lt = _tie_cells(lt, cells, shared)
     missing = missing_cells(X, n_states)
     history: list[float] = []
@@ -204,7 +171,7 @@ def fit_member(X: np.ndarray, opts: MixtureOptions, rng: np.random.Generator,
         lw, lt, ll = em_step(X, lw, lt, opts.smoothing, missing)
         lt = _tie_cells(lt, cells, shared)
         history.append(ll)
-        if len(history) > 1 and abs(history[-1] - history[-2]) < opts.tol:
+        if stopped(history, opts.tol):
             break
     return MemberParams(lw, lt, history, cells)
 

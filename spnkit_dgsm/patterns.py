@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import logsumexp
 
+from .factorised import component_log_likelihood, factorised_m_step, stopped
 from .geometry import N_ANGLES, N_RINGS, N_STATES
 
 __all__ = ["DEFAULT_BANDS", "SCOPES", "PatternParams", "check_patches", "fit_pattern_member",
@@ -131,11 +132,8 @@ def _m_step(d: _Split, rk: np.ndarray, stats: list[tuple[np.ndarray, np.ndarray]
     pair (N, K * J) with ``scope="component"``; the pattern counts per component
     (K, J)); a missing cell counts its states in proportion to the previous parameters
     ``prev`` (the soft-EM expected counts)."""
-    k = rk.shape[1]
-    counts = (rk.T @ d.xo).astype(np.float64).reshape(k, -1, n_states)
-    if prev is not None and d.mo is not None:
-        counts += (rk.T @ d.mo).astype(np.float64)[..., None] * np.exp(prev[1])
-    log_theta = _normalise(counts + smoothing)
+    lw, log_theta = factorised_m_step(d.xo, rk, n_states, smoothing,
+                                      None if prev is None else prev[1], d.mo)
     phis, rhos = [], []
     for g, (xg, (cols, rho_counts)) in enumerate(zip(d.xg, stats)):
         c = (cols.T @ xg).astype(np.float64).reshape(cols.shape[1], -1, n_states)
@@ -145,8 +143,7 @@ def _m_step(d: _Split, rk: np.ndarray, stats: list[tuple[np.ndarray, np.ndarray]
         shape = rho_counts.shape + c.shape[1:] if scope == "component" else c.shape
         phis.append(_normalise(c + smoothing).reshape(shape))
         rhos.append(_normalise(rho_counts + smoothing))
-    w = rk.sum(axis=0, dtype=np.float64) + smoothing
-    return np.log(w / w.sum()), log_theta, tuple(phis), np.stack(rhos, axis=1)
+    return lw, log_theta, tuple(phis), np.stack(rhos, axis=1)
 
 
 def _member_patch(xg: np.ndarray, lphi: np.ndarray, lrho: np.ndarray):
@@ -190,8 +187,7 @@ def _e_step(d: _Split, params: tuple, scope: str) -> tuple[np.ndarray, list, flo
     """(component responsibilities (N, K), the M step's per-patch statistics, mean
     log-likelihood)."""
     lw, lto, lphi, lrho = params
-    k = len(lw)
-    tot = (d.xo @ lto.reshape(k, -1).T.astype(np.float32)).astype(np.float64) + lw
+    tot = component_log_likelihood(d.xo, lw, lto).astype(np.float64)
     patch = _component_patch if scope == "component" else _member_patch
     finish = []
     for g, xg in enumerate(d.xg):
@@ -245,7 +241,7 @@ def fit_pattern_member(X: np.ndarray, components: int, patterns: int,
         rk, stats, ll = _e_step(d, params, scope)
         params = _m_step(d, rk, stats, smoothing, n_states, scope, params)
         history.append(ll)
-        if len(history) > 1 and abs(history[-1] - history[-2]) < tol:
+        if stopped(history, tol):
             break
     lw, lto, lphi, lrho = params
     n_cells = X.shape[1] // n_states
