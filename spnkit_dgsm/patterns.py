@@ -95,8 +95,10 @@ def check_patches(patches: Sequence[Sequence[int]], n_cells: int) -> tuple[np.nd
         if idx.min() < 0 or idx.max() >= n_cells:
             raise ValueError(f"patch {g}: expected cells in [0, {n_cells}), got "
                              f"{idx.min()}..{idx.max()}")
-        if seen[idx].any() or len(np.unique(idx)) < len(idx):
-            raise ValueError(f"patch {g}: cell {idx[seen[idx]][:1]} is in another patch; "
+        cells, counts = np.unique(idx, return_counts=True)
+        twice = cells[(counts > 1) | seen[cells]]
+        if len(twice):
+            raise ValueError(f"patch {g}: cell {twice[0]} is in another patch or twice; "
                              "expected disjoint patches")
         seen[idx] = True
         out.append(idx)

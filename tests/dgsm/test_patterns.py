@@ -142,6 +142,8 @@ def test_patches_and_options_are_checked():
         ring_patches(((3, 3),))
     with pytest.raises(ValueError, match="disjoint"):
         check_patches(((0, 1), (1, 2)), 4)
+    with pytest.raises(ValueError, match="cell 0 is in another patch or twice"):
+        check_patches(((0, 0),), 4)
     with pytest.raises(ValueError, match=r"cells in \[0, 4\)"):
         check_patches(((0, 4),), 4)
     with pytest.raises(ValueError, match="expected patches"):
