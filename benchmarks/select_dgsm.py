@@ -1,7 +1,7 @@
 """How the DGSM defaults were chosen: variants on the DEVELOPMENT building only.
 
     python benchmarks/select_dgsm.py [--variants mix4x10,mix12x6,...] [--folds 4]
-        [--seeds 1,2,3] [--baselines] [--out select_dgsm.md]
+        [--seeds 1,2,3] [--frames aligned|turned] [--baselines] [--out select_dgsm.md]
 
 The development building is the simulator with seed 1 (never seed 0, the evaluation
 building), aligned floors, leave one floor out. ``--seeds`` runs more development
@@ -34,7 +34,11 @@ sessions before local patterns measured them); a trailing ``-patJ`` (after any s
 above but ``-subPP``) models the inner patches by ``J`` local patterns shared by a
 member's components (``mixture_patterns=J``, ``mixture_pattern_scope="member"``,
 :mod:`spnkit_dgsm.patterns`); ``-cpatJ``: ``J`` patterns of each component's own
-(``mixture_pattern_scope="component"``).
+(``mixture_pattern_scope="component"``). A trailing ``-sB`` cuts the patches' sectors
+into ``B`` angle bins (``mixture_sector_bins=B``, a divisor of 56; default 8).
+
+``--frames turned`` runs the development buildings with turned map frames (half the
+floors at 180 degrees, the report's "turned frames" table) instead of aligned ones.
 """
 
 from __future__ import annotations
@@ -65,14 +69,17 @@ def variant_params(name: str) -> dict[str, Any]:
     """DGSM parameters of a variant name (see the module docstring)."""
     if name == "dense":
         return {"architecture": "dense", "augment_mirror": False}
-    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror|-j1|-sub(\d+))?(-(c?)pat(\d+))?", name)
+    m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror|-j1|-sub(\d+))?(-(c?)pat(\d+))?"
+                     r"(-s(\d+))?", name)
     if not m:
         raise SystemExit(f"unknown variant {name!r}: expected 'dense' or "
-                         "'mixKxM[-noaug|-nomirror|-j1|-subPP][-patJ|-cpatJ]'")
+                         "'mixKxM[-noaug|-nomirror|-j1|-subPP][-patJ|-cpatJ][-sB]'")
     params: dict[str, Any] = {"architecture": "mixture", "components": int(m[1]),
                               "members": int(m[2]),
                               "mixture_patterns": int(m[7]) if m[7] else 0,
                               "mixture_pattern_scope": "component" if m[6] else "member"}
+    if m[9]:
+        params["mixture_sector_bins"] = int(m[9])
     if m[3] == "-noaug":
         params.update(augment_shifts=(), augment_mirror=False)
     elif m[3] == "-nomirror":
@@ -150,6 +157,8 @@ def main(argv=None) -> int:
     p.add_argument("--folds", type=int, default=4)
     p.add_argument("--seeds", default=str(DEV_SEED),
                    help=f"development buildings (simulator seeds, not {EVAL_SEED})")
+    p.add_argument("--frames", choices=("aligned", "turned"), default="aligned",
+                   help="the floors' map frames: aligned (the default) or turned (0/180)")
     p.add_argument("--baselines", action="store_true",
                    help="also run the classification baselines and print DGSM's margin")
     p.add_argument("--out", default="select_dgsm.md")
@@ -163,12 +172,12 @@ def main(argv=None) -> int:
     baselines: dict[int, dict[str, float]] = {}
     parts = []
     for seed in seeds:
-        ds = default_dataset(seed=seed, floor_turns="aligned")
+        ds = default_dataset(seed=seed, floor_turns=a.frames)
         for v in variants:
             results[v][seed] = run_variant(ds, v, a.folds, seed)
         if a.baselines:
             baselines[seed] = run_baselines(ds, a.folds, seed)
-        parts.append(f"Development building (simulator seed {seed}, aligned floors), "
+        parts.append(f"Development building (simulator seed {seed}, {a.frames} floors), "
                      f"{a.folds} leave-one-floor-out folds.\n\n"
                      + table({v: results[v][seed] for v in variants}) + "\n")
     if len(seeds) > 1:

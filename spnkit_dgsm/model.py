@@ -29,6 +29,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 
 from ._checks import check_completion, check_loaded
 from .geometry import N_ANGLES, N_CELLS, N_RINGS, N_STATES
+from .patterns import DEFAULT_SECTOR_BINS
 from .structure import build_dgsm_network, set_class_prior
 
 __all__ = ["DGSM", "check_polar", "em_iteration_cap"]
@@ -111,6 +112,8 @@ class DGSM(ClassifierMixin, BaseEstimator):
         sum over this many patterns instead of one factor per cell; the patterns belong
         to each component (``"component"``, the default) or are shared by a member's
         components (``"member"``). ``mixture_patterns=0``: per-cell factors on every cell.
+    mixture_sector_bins:
+        Angle bins per patch sector (a divisor of 56).
     config:
         ``architecture="dense"`` only. Path to a DSL config (TOML/YAML) or a config
         dict; ``None`` uses the packaged ``dgsm.toml`` (8 views; per view dense: 1
@@ -204,6 +207,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         mixture_subspace: float = 1.0,
         mixture_patterns: int = 2,
         mixture_pattern_scope: str = "component",
+        mixture_sector_bins: int = DEFAULT_SECTOR_BINS,
         views: int | None = None,
         view_mixtures: int | None = None,
         view_top_sums: int | None = None,
@@ -245,6 +249,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         self.mixture_subspace = mixture_subspace
         self.mixture_patterns = mixture_patterns
         self.mixture_pattern_scope = mixture_pattern_scope
+        self.mixture_sector_bins = mixture_sector_bins
         self.views = views
         self.view_mixtures = view_mixtures
         self.view_top_sums = view_top_sums
@@ -424,7 +429,8 @@ class DGSM(ClassifierMixin, BaseEstimator):
         opts = MixtureOptions(members=self.members, components=self.components,
                               smoothing=self.mixture_smoothing, max_iter=self.mixture_iter,
                               subspace=self.mixture_subspace, patterns=self.mixture_patterns,
-                              patches=ring_patches() if self.mixture_patterns else (),
+                              patches=(ring_patches(sector_bins=self.mixture_sector_bins)
+                                       if self.mixture_patterns else ()),
                               pattern_scope=self.mixture_pattern_scope)
         members = fit_mixture_ensemble(grids, y.astype(np.int64), n_classes, opts,
                                        seed=self.seed, progress=self.verbose)

@@ -31,6 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.special import logsumexp
 
 from .factorised import component_log_likelihood, factorised_m_step, stopped
@@ -169,20 +170,42 @@ def _member_patch(xg: np.ndarray, lphi: np.ndarray, lrho: np.ndarray):
     return top + np.log(s), stats
 
 
+@njit(cache=True, nogil=True, fastmath=True)
+def _pattern_posterior(cl, lrho):  # pragma: no cover - compiled
+    """log sum_j exp(cl[n, k * J + j] + lrho[k, j]) (N, K) and the posterior over j
+    (N, K, J), in one pass with the max shift (``cl`` float32 (N, K * J); every value
+    finite: the smoothing keeps every log weight and pattern factor > -inf)."""
+    n = cl.shape[0]
+    k, j = lrho.shape
+    ll = np.empty((n, k))
+    post = np.empty((n, k, j), np.float32)
+    for r in range(n):
+        for c in range(k):
+            top = -np.inf
+            for t in range(j):
+                top = max(top, cl[r, c * j + t] + lrho[c, t])
+            total = 0.0
+            for t in range(j):
+                v = np.exp(cl[r, c * j + t] + lrho[c, t] - top)
+                post[r, c, t] = v
+                total += v
+            ll[r, c] = top + np.log(total)
+            for t in range(j):
+                post[r, c, t] /= total
+    return ll, post
+
+
 def _component_patch(xg: np.ndarray, lphi: np.ndarray, lrho: np.ndarray):
     """Each component's own patterns (lphi (K, J, n, S)): the (N, K, J) posterior of
     the pattern given the component. Returns (log P(x_g | k) (N, K), stats(rk))."""
     k, j = lrho.shape
-    cl = (xg @ lphi.reshape(k * j, -1).T.astype(np.float32)).astype(np.float64)
-    cl = cl.reshape(len(xg), k, j) + lrho[None]
-    top = cl.max(axis=2, keepdims=True)
-    e = np.exp(cl - top)
-    total = e.sum(axis=2, keepdims=True)
+    cl = xg @ lphi.reshape(k * j, -1).T.astype(np.float32)
+    ll, post = _pattern_posterior(cl, lrho)
 
     def stats(rk):
-        w = rk[:, :, None] * (e / total)                             # (N, K, J)
-        return w.reshape(len(xg), k * j).astype(np.float32), w.sum(axis=0)
-    return (top + np.log(total))[..., 0], stats
+        w = rk[:, :, None] * post                                    # (N, K, J)
+        return w.reshape(len(xg), k * j), w.sum(axis=0, dtype=np.float64)
+    return ll, stats
 
 
 def _e_step(d: _Split, params: tuple, scope: str) -> tuple[np.ndarray, list, float]:
