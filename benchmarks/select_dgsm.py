@@ -35,7 +35,9 @@ above but ``-subPP``) models the inner patches by ``J`` local patterns shared by
 member's components (``mixture_patterns=J``, ``mixture_pattern_scope="member"``,
 :mod:`spnkit_dgsm.patterns`); ``-cpatJ``: ``J`` patterns of each component's own
 (``mixture_pattern_scope="component"``). A trailing ``-sB`` cuts the patches' sectors
-into ``B`` angle bins (``mixture_sector_bins=B``, a divisor of 56; default 8).
+into ``B`` angle bins (``mixture_sector_bins=B``, a divisor of 56; default 8); a
+trailing ``-inv`` makes the model exactly invariant to the augmentation's group
+(``invariant=True``, :mod:`spnkit_dgsm.symmetry`).
 
 ``--frames turned`` runs the development buildings with turned map frames (half the
 floors at 180 degrees, the report's "turned frames" table) instead of aligned ones.
@@ -70,16 +72,18 @@ def variant_params(name: str) -> dict[str, Any]:
     if name == "dense":
         return {"architecture": "dense", "augment_mirror": False}
     m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror|-j1|-sub(\d+))?(-(c?)pat(\d+))?"
-                     r"(-s(\d+))?", name)
+                     r"(-s(\d+))?(-inv)?", name)
     if not m:
         raise SystemExit(f"unknown variant {name!r}: expected 'dense' or "
-                         "'mixKxM[-noaug|-nomirror|-j1|-subPP][-patJ|-cpatJ][-sB]'")
+                         "'mixKxM[-noaug|-nomirror|-j1|-subPP][-patJ|-cpatJ][-sB][-inv]'")
     params: dict[str, Any] = {"architecture": "mixture", "components": int(m[1]),
                               "members": int(m[2]),
                               "mixture_patterns": int(m[7]) if m[7] else 0,
                               "mixture_pattern_scope": "component" if m[6] else "member"}
     if m[9]:
         params["mixture_sector_bins"] = int(m[9])
+    if m[10]:
+        params["invariant"] = True
     if m[3] == "-noaug":
         params.update(augment_shifts=(), augment_mirror=False)
     elif m[3] == "-nomirror":

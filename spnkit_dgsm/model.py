@@ -30,6 +30,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from ._checks import check_completion, check_loaded
 from .geometry import N_ANGLES, N_CELLS, N_RINGS, N_STATES
 from .patterns import DEFAULT_SECTOR_BINS
+from .symmetry import Transform, apply, canonical_augment, group, invert
 from .structure import build_dgsm_network, set_class_prior
 
 __all__ = ["DGSM", "check_polar", "em_iteration_cap"]
@@ -191,6 +192,14 @@ class DGSM(ClassifierMixin, BaseEstimator):
         for the marginal-MAP approximation): each missing cell set to the argmax of its
         own posterior (per-cell max-marginals; maximises the expected number of correct
         cells). ``"max"`` is the behaviour before this option.
+    invariant:
+        Exactly invariant to the augmentation's turns and mirror images
+        (:mod:`spnkit_dgsm.symmetry`): every query answers for ``1/|G| sum_g P(g x, y)``
+        over the group ``G`` of the augmentation (one valid SPN: tied copies of the
+        network), and training orders each grid's copies canonically, so a floor mapped
+        in a turned or mirrored frame gives the same model and the same answers. Needs
+        ``augment_shifts`` that form a group with 0 (the default ``(28,)`` does).
+        Queries cost ``|G|`` (4 by default) passes instead of one.
     verbose:
         Progress bar and per-iteration log during training.
     """
@@ -238,6 +247,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         early_stopping: str = "conditional",
         augment_shifts: Sequence[int] = (28,),
         augment_mirror: bool = True,
+        invariant: bool = False,
         verbose: bool = False,
     ) -> None:
         self.config = config
@@ -280,6 +290,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         self.early_stopping = early_stopping
         self.augment_shifts = augment_shifts
         self.augment_mirror = augment_mirror
+        self.invariant = invariant
         self.verbose = verbose
 
     # ------------------------------------------------------------------ params
@@ -381,7 +392,11 @@ class DGSM(ClassifierMixin, BaseEstimator):
             val = np.zeros(len(y), dtype=bool)
         grids_all, y_all = grids, y
         # the held-out rows of the hybrid stage's early stopping stay out of EM too
-        grids, y = _augment(grids[~val], y[~val], self.augment_shifts, self.augment_mirror)
+        if self.invariant:
+            grids, y = canonical_augment(grids[~val], y[~val], self._group())
+        else:
+            grids, y = _augment(grids[~val], y[~val], self.augment_shifts,
+                                self.augment_mirror)
         prior = self._prior(y_all, len(classes))
         t0 = time.perf_counter()
         if self.architecture_ == "mixture":
@@ -507,6 +522,26 @@ class DGSM(ClassifierMixin, BaseEstimator):
         """
         self._check_fitted()
         grids = check_polar(polar, allow_missing=True)
+        return self._over_group(lambda t: self._class_ll(apply(grids, t)))
+
+    def _group(self) -> tuple[Transform, ...]:
+        """The transforms every query sums over: the augmentation's group, or identity."""
+        if not getattr(self, "invariant", False):
+            return ((0, False),)
+        return group(self.augment_shifts, self.augment_mirror)
+
+    def _over_group(self, log_value) -> np.ndarray:
+        """log (1/|G| sum_g exp(log_value(g))), elementwise."""
+        ts = self._group()
+        if len(ts) == 1:
+            return log_value(ts[0])
+        stack = np.stack([log_value(t) for t in ts])
+        top = stack.max(axis=0)
+        top = np.where(np.isfinite(top), top, 0.0)
+        return np.log(np.exp(stack - top).sum(axis=0) / len(ts)) + top
+
+    def _class_ll(self, grids: np.ndarray) -> np.ndarray:
+        """log P(x, y) of the one network (no group sum)."""
         net = self.network_
         root = int(net.root_index)
         children = net.child_idx[net.child_ptr[root] : net.child_ptr[root + 1]]
@@ -539,7 +574,8 @@ class DGSM(ClassifierMixin, BaseEstimator):
         """log P(x) = log sum_y P(y) P(x | y) per grid (the novelty score)."""
         self._check_fitted()
         grids = check_polar(polar, allow_missing=True)
-        return self.network_.log_likelihood(self._rows(grids))
+        return self._over_group(
+            lambda t: self.network_.log_likelihood(self._rows(apply(grids, t))))
 
     def score(self, polar: Any, labels: Sequence[str] | None = None) -> float:
         """Mean log P(x) (no labels) or accuracy of predict (with labels)."""
@@ -568,8 +604,22 @@ class DGSM(ClassifierMixin, BaseEstimator):
         if upward is None:
             raise ValueError(f"completion: expected one of {sorted(COMPLETION_UPWARD)} or "
                              f"'marginals', got {method!r}")
-        filled, _ = self.network_.mpe(self._rows(grids, y), upward=upward)
-        out = filled[:, :N_CELLS].reshape(grids.shape).astype(np.int8)
+        return self._mpe_over_group(grids, y, upward)
+
+    def _mpe_over_group(self, grids: np.ndarray, y: Any, upward: str) -> np.ndarray:
+        """MPE in the network copy (group element) the top sum picks: the largest
+        max-product value (``upward="max"``) or evidence likelihood (``"sum"``)."""
+        best = np.full(len(grids), -np.inf)
+        out = np.array(grids, dtype=np.int8)
+        for t in self._group():
+            rows = self._rows(apply(grids, t), y)
+            filled, val = self.network_.mpe(rows, upward=upward)
+            if upward == "sum" and len(self._group()) > 1:
+                val = self.network_.log_likelihood(rows)
+            filled = invert(filled[:, :N_CELLS].reshape(grids.shape), t)
+            better = val > best
+            out[better] = filled[better]
+            best = np.maximum(best, val)
         return out
 
     def generate(self, label: str) -> np.ndarray:
@@ -585,7 +635,13 @@ class DGSM(ClassifierMixin, BaseEstimator):
         if label is not None:
             evidence[:, N_CELLS] = self._class_index(label)
         X = self.network_.sample(n, evidence=evidence, seed=seed)
-        return X[:, :N_CELLS].reshape(n, N_RINGS, N_ANGLES).astype(np.int8)
+        out = X[:, :N_CELLS].reshape(n, N_RINGS, N_ANGLES).astype(np.int8)
+        ts = self._group()
+        if len(ts) > 1:  # x = g^-1 z with z ~ P and g uniform has density P_G(x)
+            pick = np.random.default_rng(seed).integers(len(ts), size=n)
+            for i, t in enumerate(ts):
+                out[pick == i] = invert(out[pick == i], t)
+        return out
 
     def cell_marginals(self, polar: Any, chunk: int = 256,
                        label: str | None = None) -> np.ndarray:
@@ -597,6 +653,24 @@ class DGSM(ClassifierMixin, BaseEstimator):
         """
         self._check_fitted()
         grids = check_polar(polar, allow_missing=True)
+        ts = self._group()
+        if len(ts) == 1:
+            return self._cell_marginals(grids, chunk, label)
+        # P_G(x_c | e) = sum_g P(g e) P(x_c | g e) / sum_g P(g e), each in g's frame
+        y = None if label is None else np.float64(self._class_index(label))
+        logw = np.stack([self.network_.log_likelihood(self._rows(apply(grids, t), y))
+                         for t in ts])
+        top = logw.max(axis=0)
+        w = np.exp(logw - np.where(np.isfinite(top), top, 0.0))
+        w /= np.where(w.sum(axis=0) > 0, w.sum(axis=0), 1.0)
+        out = np.zeros(grids.shape + (N_STATES,))
+        for wt, t in zip(w, ts):
+            m = self._cell_marginals(apply(grids, t), chunk, label)
+            out += wt[:, None, None, None] * np.moveaxis(invert(np.moveaxis(m, -1, 1), t), 1, -1)
+        return out
+
+    def _cell_marginals(self, grids: np.ndarray, chunk: int, label: str | None) -> np.ndarray:
+        """:meth:`cell_marginals` of the one network (no group sum)."""
         net = self.network_
         ind = np.flatnonzero((net.leaf_state >= 0) & (net.leaf_var < N_CELLS))
         var, state = net.leaf_var[ind], net.leaf_state[ind]
