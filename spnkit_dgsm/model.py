@@ -30,8 +30,8 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from ._checks import check_completion, check_loaded
 from .geometry import N_ANGLES, N_CELLS, N_RINGS, N_STATES
 from .patterns import DEFAULT_SECTOR_BINS
-from .symmetry import Transform, apply, canonical_augment, group, invert
 from .structure import build_dgsm_network, set_class_prior
+from .symmetry import Transform, apply, canonical_augment, group, invert
 
 __all__ = ["DGSM", "check_polar", "em_iteration_cap"]
 

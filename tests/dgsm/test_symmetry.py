@@ -86,7 +86,7 @@ def _explicit_group_spn(net):
 
 
 def test_invariant_model_is_the_explicit_tied_copies_spn_and_the_same_in_every_frame(toy_data):
-    (X, y), (Xt, yt) = toy_data
+    (X, y), (Xt, _) = toy_data
     opts = {"members": 1, "components": 2, "mixture_iter": 4, "seed": 3, "invariant": True}
     m = DGSM(**opts).fit(X, y)
     joint = m.class_log_likelihood(Xt)
