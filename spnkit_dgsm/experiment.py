@@ -403,11 +403,13 @@ def run_turned_frames(dataset, options: ProtocolOptions | None = None) -> dict[s
     known = dataset.known_mask()
     floors = sorted(int(f) for f in np.unique(dataset.floor[known]))[: opts.turned_folds]
     folds = []
+    invariant = False
     t0 = time.perf_counter()
     bar = _progress(len(floors), "turned frames", opts.progress)
     for k, f in enumerate(floors):
         train, test, _ = floor_split(dataset, f)
         model, t_fit = _fit_dgsm(train, opts, k)
+        invariant = bool(getattr(model, "invariant", False))
         pred = model.predict(test.polar)
         rate, _, cm = classification_rate(test.label, pred, list(model.classes_))
         fold = {"classes": list(model.classes_), "classification_rate": rate,
@@ -424,5 +426,5 @@ def run_turned_frames(dataset, options: ProtocolOptions | None = None) -> dict[s
             "floor_turns_deg": (getattr(dataset, "metadata", None) or {}).get(
                 "parameters", {}).get("floor_turns_deg", opts.turned_floor_turns),
             "classification": rate.stats(), "classification_accuracy": plain.stats(),
-            "how_chosen": rate.how}
+            "how_chosen": rate.how, "invariant": invariant}
 

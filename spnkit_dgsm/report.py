@@ -242,23 +242,34 @@ def _tables(summary: dict) -> dict[str, list[list[str]]]:
 
 
 def _turned_rows(summary: dict) -> list[list[str]]:
+    """Each method on the turned building, next to its rate on the aligned building's
+    folds with the same test floors (the main table's first folds)."""
     t = summary["turned"]
+    n = len(t["floors"])
+    aligned = summary.get("classification", {})
     rows = [["method", "classification rate % (mean per-class recall)",
-             "plain rate % (fraction correct)", "how chosen"]]
+             "aligned frames, same folds %", "plain rate % (fraction correct)", "how chosen"]]
     for k, (m, s, _v) in t["classification"].items():
         pm, ps = t["classification_accuracy"].get(k, (float("nan"), float("nan")))[:2]
-        rows.append([k, _pct(m, s), _pct(pm, ps), t["how_chosen"].get(k, "")])
+        same = aligned.get(k, (0, 0, []))[2][:n]
+        ref = _pct(float(np.mean(same)), float(np.std(same))) if len(same) == n else "n/a"
+        rows.append([k, _pct(m, s), ref, _pct(pm, ps), t["how_chosen"].get(k, "")])
     return rows
 
 
 def _turned_text(summary: dict) -> str:
     t = summary["turned"]
+    inv = (" DGSM() is exactly invariant to the augmentation's 180-degree turn and mirror "
+           "images (`invariant=True`, chosen on the development buildings), and it orders "
+           "each grid's training copies canonically, so on turned floors it is the same "
+           "model with the same answers as on aligned ones." if t.get("invariant") else "")
     return (f"The same protocol on the building with the floors' map frames turned "
             f"(degrees per floor: {t['floor_turns_deg']}; the simulator option "
             f"`floor_turns=\"turned\"`); to keep "
             f"`reproduce` short it runs only the folds with test floors {t['floors']}, and only "
             f"DGSM (current defaults) and the classification baselines "
-            f"({t['seconds']:.0f} s).")
+            f"({t['seconds']:.0f} s). The column \"aligned frames, same folds\" is each "
+            f"method on the aligned building's folds with the same test floors.{inv}")
 
 
 def _md_turned(summary: dict, tables: dict) -> list[str]:

@@ -134,6 +134,9 @@ def test_protocol_and_report_on_a_tiny_two_floor_set(tmp_path):
     cls, nov = sections["Semantic place classification"], sections["Novelty detection"]
     cmp_ = sections["Completion of a masked 90-degree view"]
     assert "Turned frames (robustness)" in sections
+    # next to each turned rate: the same method on the aligned fold with the same test floor
+    aligned_fold0 = 100 * summary["classification"]["DGSM"][2][0]
+    assert sections["Turned frames (robustness)"]["DGSM"][2] == f"{aligned_fold0:.1f} ± 0.0"
     assert cls["DGSM (paper settings)"][3] == "92.7 ± 6.2"
     assert cls["DGSM (paper settings)"][4].startswith("paper")
     assert cls["DGSM"][3] == "" and cls["DGSM"][4] == "dev buildings (simulator seeds 1-5)"
