@@ -31,6 +31,7 @@ form is ~100x faster than the general kernels on this wide, shallow shape.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -176,29 +177,52 @@ def fit_member(X: np.ndarray, opts: MixtureOptions, rng: np.random.Generator,
     return MemberParams(lw, lt, history, cells)
 
 
+def _cpus() -> int:
+    """CPUs this process may run on (respects ``taskset``)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def fit_mixture_ensemble(grids: np.ndarray, y: np.ndarray, n_classes: int,
                          opts: MixtureOptions, seed: int,
                          progress: bool = False) -> list[list[MemberParams]]:
-    """``members[c][m]``: every class's ensemble, each member from its own seed."""
+    """``members[c][m]``: every class's ensemble, each member from its own seed.
+
+    The members are independent, so they are fitted on one thread per CPU (numpy's
+    matrix products and the pattern kernel release the GIL; BLAS is held to one thread
+    each meanwhile). Each member's random start comes from its own seed, so the result
+    does not depend on the number of threads.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from threadpoolctl import threadpool_limits
     from tqdm.auto import tqdm
 
     opts.check()
-    out: list[list[MemberParams]] = []
-    bar = tqdm(total=n_classes * opts.members, desc="mixture members", disable=not progress,
-               leave=False)
+    data = []
     for c in range(n_classes):
         rows = grids[y == c]
         if len(rows) == 0:
             raise ValueError(f"class {c}: no training grids")
-        X = one_hot(rows)
-        members = []
-        for m in range(opts.members):
-            rng = np.random.default_rng([int(seed), c, m])
-            members.append(fit_member(X, opts, rng))
+        data.append(one_hot(rows))
+    jobs = [(c, m) for c in range(n_classes) for m in range(opts.members)]
+
+    def fit(job):
+        c, m = job
+        return fit_member(data[c], opts, np.random.default_rng([int(seed), c, m]))
+
+    bar = tqdm(total=len(jobs), desc="mixture members", disable=not progress, leave=False)
+    threads = min(_cpus(), len(jobs))
+    with threadpool_limits(limits=1 if threads > 1 else None), \
+            ThreadPoolExecutor(max_workers=threads) as pool:
+        fitted = []
+        for member in pool.map(fit, jobs):
+            fitted.append(member)
             bar.update()
-        out.append(members)
     bar.close()
-    return out
+    return [fitted[c * opts.members:(c + 1) * opts.members] for c in range(n_classes)]
 
 
 def _components(mem: MemberParams, cells: Sequence[int], ind: list, order: list):

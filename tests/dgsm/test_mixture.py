@@ -148,3 +148,24 @@ def test_bad_options_are_rejected():
                 {"subspace": 0.0}, {"subspace": 1.5}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             MixtureOptions(**bad).check()
+
+
+@pytest.mark.parametrize("patterns", [0, 2])
+def test_threaded_ensemble_fit_equals_the_serial_one(monkeypatch, patterns):
+    import spnkit_dgsm.mixture as mixture
+    from spnkit_dgsm.patterns import ring_patches
+
+    rng = np.random.default_rng(4)
+    grids = rng.integers(-1, 3, size=(60, 21, 56))
+    y = np.repeat([0, 1], 30)
+    opts = MixtureOptions(members=3, components=2, max_iter=4, patterns=patterns,
+                          patches=ring_patches() if patterns else (),
+                          pattern_scope="component")
+    fits = {}
+    for cpus in (1, 3):
+        monkeypatch.setattr(mixture, "_cpus", lambda cpus=cpus: cpus)
+        fits[cpus] = mixture.fit_mixture_ensemble(grids, y, 2, opts, seed=5)
+    for a, b in zip(itertools.chain(*fits[1]), itertools.chain(*fits[3])):
+        assert np.array_equal(a.log_theta, b.log_theta) and a.history == b.history
+    # the members differ from each other (each has its own seed)
+    assert not np.array_equal(fits[1][0][0].log_theta, fits[1][0][1].log_theta)
