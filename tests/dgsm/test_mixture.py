@@ -152,7 +152,7 @@ def test_bad_options_are_rejected():
 
 @pytest.mark.parametrize("patterns", [0, 2])
 def test_threaded_ensemble_fit_equals_the_serial_one(monkeypatch, patterns):
-    import spnkit_dgsm.mixture as mixture
+    from spnkit_dgsm import mixture
     from spnkit_dgsm.patterns import ring_patches
 
     rng = np.random.default_rng(4)
