@@ -37,7 +37,8 @@ member's components (``mixture_patterns=J``, ``mixture_pattern_scope="member"``,
 (``mixture_pattern_scope="component"``). A trailing ``-sB`` cuts the patches' sectors
 into ``B`` angle bins (``mixture_sector_bins=B``, a divisor of 56; default 8); a
 trailing ``-inv`` makes the model exactly invariant to the augmentation's group
-(``invariant=True``, :mod:`spnkit_dgsm.symmetry`).
+(``invariant=True``, :mod:`spnkit_dgsm.symmetry`); without it ``invariant=False``, as
+every variant before that option was measured.
 
 ``--frames turned`` runs the development buildings with turned map frames (half the
 floors at 180 degrees, the report's "turned frames" table) instead of aligned ones.
@@ -70,7 +71,7 @@ JITTER_SHIFTS = (28, 1, -1, 27, 29)
 def variant_params(name: str) -> dict[str, Any]:
     """DGSM parameters of a variant name (see the module docstring)."""
     if name == "dense":
-        return {"architecture": "dense", "augment_mirror": False}
+        return {"architecture": "dense", "augment_mirror": False, "invariant": False}
     m = re.fullmatch(r"mix(\d+)x(\d+)(-noaug|-nomirror|-j1|-sub(\d+))?(-(c?)pat(\d+))?"
                      r"(-s(\d+))?(-inv)?", name)
     if not m:
@@ -82,8 +83,7 @@ def variant_params(name: str) -> dict[str, Any]:
                               "mixture_pattern_scope": "component" if m[6] else "member"}
     if m[9]:
         params["mixture_sector_bins"] = int(m[9])
-    if m[10]:
-        params["invariant"] = True
+    params["invariant"] = bool(m[10])
     if m[3] == "-noaug":
         params.update(augment_shifts=(), augment_mirror=False)
     elif m[3] == "-nomirror":

@@ -199,7 +199,10 @@ class DGSM(ClassifierMixin, BaseEstimator):
         network), and training orders each grid's copies canonically, so a floor mapped
         in a turned or mirrored frame gives the same model and the same answers. Needs
         ``augment_shifts`` that form a group with 0 (the default ``(28,)`` does).
-        Queries cost ``|G|`` (4 by default) passes instead of one.
+        Queries cost ``|G|`` (4 by default) passes instead of one. Default ``True``,
+        chosen on the development buildings (5 buildings, 20 folds, against ``False``:
+        classification within noise, novelty AUC and completion slightly higher, and a
+        turned floor gives the same model); ``False`` is the behaviour before this option.
     verbose:
         Progress bar and per-iteration log during training.
     """
@@ -247,7 +250,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
         early_stopping: str = "conditional",
         augment_shifts: Sequence[int] = (28,),
         augment_mirror: bool = True,
-        invariant: bool = False,
+        invariant: bool = True,
         verbose: bool = False,
     ) -> None:
         self.config = config

@@ -37,6 +37,7 @@ PAPER_PARAMS: MappingProxyType = MappingProxyType({
     "objective": "generative",
     "augment_shifts": (),
     "augment_mirror": False,
+    "invariant": False,
     "completion": "max",
 })
 

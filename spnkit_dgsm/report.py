@@ -283,7 +283,8 @@ _INTRO_TEXT = (
     "One DGSM per fold (leave one floor out), trained once and used for all four experiments. "
     "DGSM() is the bagged-mixture architecture (per class, an ensemble of mixtures of "
     "factorised components whose inner rings are sums over each component's local "
-    "patterns; soft EM; chosen on the development buildings); the \"paper "
+    "patterns; soft EM; exactly invariant to the 180-degree turn and the mirror image; "
+    "chosen on the development buildings); the \"paper "
     "settings\" rows are the authors' dense random views trained with hard EM.")
 _SELECTION_TEXT = (
     "Simulator seed 1 (never this report's evaluation building), aligned floors, 4 "

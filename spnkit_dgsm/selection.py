@@ -8,6 +8,16 @@ number from the evaluation building (seed 0) is in a row, but one decision looke
 it: ``mix12x6-pat8`` was the default for one evaluation run, whose novelty AUC (0.835)
 missed the issue's 0.85; that is why ``mix12x6-cpat2`` was then sought, and chosen, on
 the development buildings.
+
+Measured and not taken (not in the table, whose numbers are the aligned seed-1 folds):
+patch sectors of 7 angle bins, which map onto themselves under the 180-degree turn
+(``mix12x6-cpat2-s7``; turned frames, seeds 1-2, 4 folds: -0.8 classification against
+8 bins); turned frames without invariance on seeds 1-2 (8 folds) were no worse than
+aligned ones (``mix12x6-cpat2`` 88.7 / 88.6 turned against 88.7 / 88.0 aligned). Numpy
+prototypes (3 members, seeds 1-2): patches on rings 12-15 too, 88.25 / AUC 0.819
+against 88.05 / 0.822 (noise); on every ring, worse on the first fold (91.2 / 0.761
+against 92.2 / 0.795), stopped. Averaging the queries over the group without the
+canonical training order, seed 1: 87.70 against 87.43.
 """
 
 from __future__ import annotations
@@ -46,7 +56,12 @@ DEV_SELECTION: tuple[DevRow, ...] = (
            "replaced: it gives up novelty (on the evaluation building, run once, AUC 0.835)"),
     DevRow("mix12x6-cpat2", "local patterns owned by each component, 2 per patch (on 5 "
            "buildings, 20 folds: +1.0 classification, +0.4 completion, -0.01 AUC)", 88.7,
-           0.804, 82.9, "**default**"),
+           0.804, 82.9, "replaced by the invariant model (on 5 buildings, 20 folds: "
+           "classification +0.1, AUC +0.013, completion +0.3)"),
+    DevRow("mix12x6-cpat2-inv", "the same, exactly invariant to the 180-degree turn and the "
+           "mirror (every query sums over the 4 tied copies; canonical order of each grid's "
+           "training copies, so a turned floor gives the same model)", 87.5, 0.825, 83.2,
+           "**default**"),
     DevRow("mix12x6-sub50", "random subspaces: components over 50 % of the cells", 87.5, 0.753,
            80.6, "not taken: density and completion lose more"),
 )
@@ -68,16 +83,16 @@ class MarginRow:
     dgsm: float  #: DGSM() classification rate, %
 
 
-#: ``python benchmarks/select_dgsm.py --variants mix12x6-cpat2 --seeds 1,2,3,4,5 --baselines``
-#: (baselines: session 4; the DGSM column: session 5, the local-pattern default): how far
+#: ``python benchmarks/select_dgsm.py --variants mix12x6-cpat2-inv --seeds 1,2,3,4,5 --baselines``
+#: (baselines: session 4; the DGSM column: session 6, the invariant default): how far
 #: the default is from "best baseline + 2" before the evaluation building is looked at;
 #: one building alone moves by +-1-2 points with its rooms
 DEV_MARGINS: tuple[MarginRow, ...] = (
-    MarginRow(1, "MLP on the polar spectrum", 84.5, 88.7),
-    MarginRow(2, "SVM (test floor)", 86.1, 88.0),
-    MarginRow(3, "SVM (test floor)", 87.7, 88.0),
-    MarginRow(4, "SVM (test floor)", 83.9, 87.4),
-    MarginRow(5, "SVM (test floor)", 84.5, 84.9),
+    MarginRow(1, "MLP on the polar spectrum", 84.5, 87.5),
+    MarginRow(2, "SVM (test floor)", 86.1, 88.2),
+    MarginRow(3, "SVM (test floor)", 87.7, 89.1),
+    MarginRow(4, "SVM (test floor)", 83.9, 86.3),
+    MarginRow(5, "SVM (test floor)", 84.5, 86.4),
 )
 
 

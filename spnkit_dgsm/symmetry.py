@@ -40,7 +40,8 @@ def group(shifts: Sequence[int], mirror: bool) -> tuple[Transform, ...]:
     if not closed <= set(subgroup):
         raise ValueError(
             f"invariant=True: expected augment_shifts that form a group with 0 under "
-            f"addition mod {N_ANGLES} (e.g. (28,) or (14, 28, 42)), got {tuple(shifts)}")
+            f"addition mod {N_ANGLES} (e.g. (28,) or (14, 28, 42)), got {tuple(shifts)}; "
+            "or pass invariant=False")
     return tuple((k, m) for m in ((False, True) if mirror else (False,)) for k in subgroup)
 
 

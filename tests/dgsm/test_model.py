@@ -55,10 +55,14 @@ def test_score_samples_is_log_of_the_sum_over_classes(model, toy_data):
     )
     proba, log_px = model.classify_and_score(Xt[:5])
     np.testing.assert_allclose(log_px, model.score_samples(Xt[:5]), rtol=1e-6)
-    # the network's generic posterior (one upward pass per class value) agrees
+    # the network's generic posterior (one upward pass per class value) agrees with the
+    # one-pass class likelihoods (the invariant model averages those over its group,
+    # tests/dgsm/test_symmetry.py)
     rows = model._rows(Xt[:5])
+    one = model._class_ll(Xt[:5])
     np.testing.assert_allclose(
-        proba, model.network_.posterior(rows, model.class_var_), atol=1e-6
+        np.exp(one - np.logaddexp.reduce(one, axis=1)[:, None]),
+        model.network_.posterior(rows, model.class_var_), atol=1e-6
     )
 
 
@@ -175,10 +179,12 @@ def test_cell_marginals_match_posterior_of_each_cell(model, toy_data):
     marg = model.cell_marginals(masked)
     assert marg.shape == (2, 21, 56, 3)
     np.testing.assert_allclose(marg.sum(axis=-1), 1.0, atol=1e-6)
-    rows = model._rows(masked)
+    base = model.score_samples(masked)
     for r, a in [(0, 10), (5, 17), (20, 23)]:
-        v = r * 56 + a
-        expect = model.network_.posterior(rows, v)  # K upward passes, no derivatives
-        np.testing.assert_allclose(marg[:, r, a], expect, atol=1e-4)
+        for s in range(3):  # P(x_cell = s | e) = P(e, x_cell = s) / P(e): no derivatives
+            filled = masked.copy()
+            filled[:, r, a] = s
+            expect = np.exp(model.score_samples(filled) - base)
+            np.testing.assert_allclose(marg[:, r, a, s], expect, atol=1e-4)
     observed = masked >= 0
     assert np.all(marg[observed].max(axis=-1) == 1.0)

@@ -71,5 +71,5 @@ def test_margin_record_is_rendered_with_its_mean():
     rows = margin_table()
     assert [int(r[0]) for r in rows[1:-1]] == [m.seed for m in DEV_MARGINS]
     assert 0 not in [m.seed for m in DEV_MARGINS]  # never the evaluation building
-    # row 1: 88.7 - 84.5; the mean of (+4.2, +1.9, +0.3, +3.5, +0.4) is +2.06
-    assert rows[1][-1] == "+4.2" and rows[-1] == ["mean", "", "", "", "+2.1"]
+    # row 1: 87.5 - 84.5; the mean of (+3.0, +2.1, +1.4, +2.4, +1.9) is +2.16
+    assert rows[1][-1] == "+3.0" and rows[-1] == ["mean", "", "", "", "+2.2"]
