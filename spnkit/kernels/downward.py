@@ -51,13 +51,13 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
             if method == 0:
                 scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch,
                                 wlin, egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos,
-                                gtab, ltab, ltab_max, maxmode, True, weighted, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t],
+                                gtab, ltab, ltab_max, maxmode, bool(True), weighted, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t],
                                 WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], arg)
                 root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, val, WS_WI[t, 1], out_flag)
             else:
                 V = WS_V[t]
                 log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
-                             sum_pos, maxmode, True, weighted, V, arg)
+                             sum_pos, maxmode, bool(True), weighted, V, arg)
                 for b in range(nb):
                     val[r0 + b] = V[root, b]
                     out_flag[r0 + b] = 0

@@ -272,7 +272,7 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr,
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
-                            ltab, ltab_max, False, False, True, M, SC, WS_FAC[t], WS_XT[t],
+                            ltab, ltab_max, bool(False), bool(False), bool(True), M, SC, WS_FAC[t], WS_XT[t],
                             WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)
             root_log(M, SC, mrow[root], groot, nb, r0, ll, flag, out_flag)
             scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,

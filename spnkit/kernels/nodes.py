@@ -47,7 +47,7 @@ def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
-                            ltab_max, False, False, True, M, SC, WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t], WS_WI[t],
+                            ltab_max, bool(False), bool(False), bool(True), M, SC, WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t], WS_WI[t],
                             WS_A[t], WS_A64[t], WS_AI[t], dummy)
             flag = WS_WI[t, 1]
             for b in range(nb):
@@ -82,7 +82,7 @@ def _log_nodes_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_
             r0 = ci * B
             nb = min(B, n - r0)
             log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
-                         sum_pos, False, False, True, V, dummy)
+                         sum_pos, bool(False), bool(False), bool(True), V, dummy)
             for b in range(nb):
                 for i in range(nodes.shape[0]):
                     out[r0 + b, i] = V[nodes[i], b]

@@ -133,6 +133,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
     WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
     AI = block argmax. One row (``nb == 1``) runs :func:`spnkit.kernels.row.scaled_up_row`
     with the row plan ``rplan``.
+
+    Callers pass ``maxmode``, ``rec`` and ``weighted`` as plain bools (``bool(True)``,
+    not ``True``): numba types a constant argument as a literal and compiles this pass
+    (several seconds cold) once more for every combination of literals.
     """
     if nb == 1:
         scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp,
@@ -541,7 +545,7 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
-                            ltab_max, maxmode, False, True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
+                            ltab_max, maxmode, bool(False), bool(True), WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
                             WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)
             root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
 
