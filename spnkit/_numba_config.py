@@ -2,7 +2,9 @@
 
 - ``cache=True``: compiled kernels are stored next to the sources, so a new process
   loads them instead of compiling (cached start-up well under a second).
-- ``parallel=True``: kernels use ``prange`` over batch chunks.
+- ``parallel=True`` only for the input check (``kernels.checks``); the query kernels
+  are compiled serially and run on several threads by :mod:`spnkit._threads` (a
+  ``prange`` compilation of an upward-pass kernel cost ~10 s on a cold cache).
 - ``nogil=True``: kernels release the GIL, so threads querying one network (each
   with its own work buffers, see ``CompiledSPN._workspace``) run in parallel.
 - ``FASTMATH``: reassociation/contraction/approximate functions, but *not* the

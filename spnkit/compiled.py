@@ -55,30 +55,24 @@ from typing import Any
 
 import numpy as np
 
-from . import _numba_config
+from . import _numba_config, _threads
 from .kernels.checks import to_float_checked, to_float_checked_serial
-from .kernels.downward import mpe_kernel, mpe_kernel_serial
-from .kernels.flow import scaled_flow_kernel, scaled_flow_kernel_serial
+from .kernels.downward import mpe_kernel
+from .kernels.flow import scaled_flow_kernel
 from .kernels.logspace import (
     backward_kernel,
-    backward_kernel_serial,
     log_likelihood_kernel,
-    log_likelihood_kernel_serial,
     sample_kernel,
-    sample_kernel_serial,
 )
 from .kernels.nodes import (
     log_nodes_kernel,
-    log_nodes_kernel_serial,
     scaled_nodes_kernel,
-    scaled_nodes_kernel_serial,
 )
 from .kernels.scaled import (
     GROUP_PRODUCT,
     GROUP_TRACKED,
     LONG_PRODUCT,
     scaled_ll_kernel,
-    scaled_ll_kernel_serial,
     weight_sums,
 )
 from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
@@ -826,11 +820,6 @@ class CompiledSPN:
             B = aligned
         return T, B
 
-    @staticmethod
-    def _kernel(parallel, serial, T: int):
-        """The serial compilation for one thread (no thread-pool wake-up), else parallel."""
-        return serial if T == 1 else parallel
-
     def _workspace(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
         """This thread's reusable work buffer ``name`` (never shared between threads)."""
         cache = getattr(self._tls, "ws", None)
@@ -905,8 +894,8 @@ class CompiledSPN:
             if method == "scaled":
                 T, B = self._threads_and_chunk(Xc.shape[0], UPWARD_CHUNK)
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
-                kern = self._kernel(scaled_ll_kernel, scaled_ll_kernel_serial, T)
-                kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
+                _threads.run(scaled_ll_kernel, T,
+                             Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr,
                                  self._gin, self._bend, self._rplan, self.child_ptr, self.child_idx,
                                  self._wlin, self._egrp, self._mrow, self._erow, self.leaf_var,
                                  self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
@@ -926,8 +915,7 @@ class CompiledSPN:
         LP = np.ascontiguousarray(LP)
         out = np.empty(Xc.shape[0], dtype=np.float64)
         T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
-        kern = self._kernel(log_likelihood_kernel, log_likelihood_kernel_serial, T)
-        kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+        _threads.run(log_likelihood_kernel, T, Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                               self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
                               self._sum_pos, maxmode, self._log_ws(T, B), out)
         return out
@@ -985,8 +973,8 @@ class CompiledSPN:
             V = self._log_ws(T, B)
         arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
         reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
-        kern = self._kernel(mpe_kernel, mpe_kernel_serial, T)
-        kern(Xc, LP, B, method_code, maxmode, weighted, do_counts, fill, self.kind,
+        _threads.run(mpe_kernel, T,
+                     Xc, LP, B, method_code, maxmode, weighted, do_counts, fill, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
                    self.leaf_state, self.leaf_col, self._sum_pos, self._gtab, self._ltab,
                    self._ltab_max, self._sedge, self.group_kind,
@@ -1078,8 +1066,8 @@ class CompiledSPN:
             if method == "scaled":
                 T, B = self._threads_and_chunk(Xc.shape[0], UPWARD_CHUNK)
                 flag = np.zeros(Xc.shape[0], dtype=np.int32)
-                kern = self._kernel(scaled_nodes_kernel, scaled_nodes_kernel_serial, T)
-                kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin,
+                _threads.run(scaled_nodes_kernel, T,
+                             Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin,
                      self._bend, self._rplan, self.child_ptr, self.child_idx, self._wlin, self._egrp,
                      self._mrow, self._erow, self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos,
                      self._gtab, self._ltab, self._ltab_max,
@@ -1110,8 +1098,8 @@ class CompiledSPN:
         LP = np.ascontiguousarray(LP)
         out = np.empty((Xc.shape[0], idx.size), dtype=np.float64)
         T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
-        kern = self._kernel(log_nodes_kernel, log_nodes_kernel_serial, T)
-        kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx, self.log_weights,
+        _threads.run(log_nodes_kernel, T,
+                     Xc, LP, B, self.kind, self.child_ptr, self.child_idx, self.log_weights,
              self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos, idx,
              self._log_ws(T, B), out)
         return out
@@ -1182,8 +1170,7 @@ class CompiledSPN:
             o, lo, lc = Xc.copy(), leaf_of[sl].copy(), np.empty(Xc.shape[0])
             reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
             # rows are numbered globally so chunking does not change the draws
-            kern = self._kernel(sample_kernel, sample_kernel_serial, T)
-            kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+            _threads.run(sample_kernel, T, Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                           self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
                           self._sum_pos, seed, s,
                           self._log_ws(T, B), reach, o, lo, lc)
@@ -1252,8 +1239,8 @@ class CompiledSPN:
               self._workspace("FAC64", (T, self.num_groups, B), np.float64),
               self._workspace("PS", (T, 4, max(self._max_fanin, B)), np.float64),
               self._workspace("Q", (T, self._dense_k, B), np.float64))
-        kern = self._kernel(scaled_flow_kernel, scaled_flow_kernel_serial, T)
-        kern(Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin, self._bend,
+        _threads.run(scaled_flow_kernel, T,
+                     Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin, self._bend,
              self._rplan, self.child_ptr, self.child_idx, self._wlin, self._egrp, self._mrow, self._erow,
              self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
              self._ltab, self._ltab_max, self.node_grp, self.kind, self._sedge, want_full,
@@ -1283,8 +1270,7 @@ class CompiledSPN:
         LP = self._leaf_lp(Xc, False)
         T, B = self._threads_and_chunk(nr, LOG_CHUNK)
         cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width, sel.size)
-        kern = self._kernel(backward_kernel, backward_kernel_serial, T)
-        kern(Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
+        _threads.run(backward_kernel, T, Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
              self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
              self._sum_pos, self._sedge, self._weights.size, want_full, sel,
              self._log_ws(T, B), self._log_ws(T, B, "D"), fo, cnt, ro, lc)

@@ -6,9 +6,8 @@ reached sum, all children of each reached product). Works with either upward pat
 from __future__ import annotations
 
 import numpy as np
-from numba import prange
 
-from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
+from .._numba_config import njit_serial
 from .logspace import log_up_chunk
 from .scaled import root_log, scaled_up_chunk
 from .walk import sweep_down
@@ -29,7 +28,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
                leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, sedge, gkind,
                gstart, gin_ptr, gin,
                bend, rplan, egrp, mrow, erow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
-               WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_R, out, leaf_of, val, out_flag, counts):
+               WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_R, out, leaf_of, val, out_flag, counts, t0, t1):
     """Upward (max or sum) pass with argmax recording, then the downward selection.
 
     ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
@@ -41,7 +40,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
     nchunks = (n + B - 1) // B
     root = ptr.shape[0] - 2
     groot = node_grp[root]
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         arg = WS_ARG[t]
         R = WS_R[t]
         live = np.zeros(B, dtype=np.uint8)
@@ -65,5 +64,4 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
                        out, leaf_of, R, live, counts[t], sedge, do_counts, fill, val, out_flag)
 
 
-mpe_kernel = njit_parallel(_mpe_kernel)
-mpe_kernel_serial = njit_serial_copy(_mpe_kernel)
+mpe_kernel = njit_serial(_mpe_kernel)

@@ -30,9 +30,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import prange
 
-from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
+from .._numba_config import njit_serial
 from .scaled import LN2, SCALE_ZERO, root_log, scaled_up_chunk
 
 
@@ -245,7 +244,7 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr,
                         erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
                         node_grp, kind, sedge, want_full, sel, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32,
                         WS_W64, WS_WI, WS_A, WS_A64, WS_AI, WS_G, WS_GP, WS_F64, WS_PS, WS_Q, full_out, counts,
-                        leaf_resp, ll, out_flag):
+                        leaf_resp, ll, out_flag, t0, t1):
     """Upward + backward pass of every row (scaled path).
 
     Writes ``ll`` (root log values), expected edge counts per thread into
@@ -262,7 +261,7 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr,
     groot = node_grp[root]
     dummy = np.zeros((1, 1), dtype=np.int32)
     do_leaf = leaf_resp.shape[1] > 0
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         M = WS_M[t]
         SC = WS_SC[t]
         Gd = WS_G[t]
@@ -292,5 +291,4 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr,
                             leaf_resp[r0 + b, col] = Gd[rm, b] * M[rm, b]
 
 
-scaled_flow_kernel = njit_parallel(_scaled_flow_kernel)
-scaled_flow_kernel_serial = njit_serial_copy(_scaled_flow_kernel)
+scaled_flow_kernel = njit_serial(_scaled_flow_kernel)

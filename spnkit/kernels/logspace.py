@@ -11,9 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import prange
 
-from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
+from .._numba_config import njit_serial
 from .walk import sweep_down
 
 KIND_INDICATOR = 0
@@ -84,14 +83,14 @@ def log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_
 
 
 def _log_likelihood_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
-                          sum_pos, maxmode, WS_V, out):
+                          sum_pos, maxmode, WS_V, out, t0, t1):
     """Root log value of every row of ``X`` (float64 log-space reference)."""
     n = X.shape[0]
     T = WS_V.shape[0]
     nchunks = (n + B - 1) // B
     root = kind.shape[0] - 1
     dummy = np.zeros((1, 1), dtype=np.int32)
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         V = WS_V[t]
         for ci in range(t, nchunks, T):
             r0 = ci * B
@@ -159,7 +158,7 @@ def log_down_chunk(nb, kind, ptr, ch, logw, V, D):
 
 
 def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
-                    sedge, n_sedge, want_full, sel, WS_V, WS_D, full_out, counts, leaf_resp, ll):
+                    sedge, n_sedge, want_full, sel, WS_V, WS_D, full_out, counts, leaf_resp, ll, t0, t1):
     """Derivative pass over all rows.
 
     Writes ``ll`` (root log values); if ``want_full`` writes
@@ -175,7 +174,7 @@ def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_c
     root = N - 1
     dummy = np.zeros((1, 1), dtype=np.int32)
     do_leaf = leaf_resp.shape[1] > 0
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         V = WS_V[t]
         D = WS_D[t]
         for ci in range(t, nchunks, T):
@@ -215,7 +214,7 @@ def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_c
 
 
 def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
-                  seed, row0, WS_V, WS_R, out, leaf_of, ll):
+                  seed, row0, WS_V, WS_R, out, leaf_of, ll, t0, t1):
     """Ancestral sampling from P(missing | observed) for every row of ``X``.
 
     Upward sum pass with the evidence, then top-down: a sum picks child c with
@@ -233,7 +232,7 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
     dummy = np.zeros((1, 1), dtype=np.int32)
     dummy_counts = np.zeros(1)
     dummy_sedge = np.zeros(1, dtype=np.int32)
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         V = WS_V[t]
         R = WS_R[t]
         live = np.zeros(B, dtype=np.uint8)
@@ -250,13 +249,10 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
                        dummy_sedge, False, True)
 
 
-log_likelihood_kernel = njit_parallel(_log_likelihood_kernel)
-log_likelihood_kernel_serial = njit_serial_copy(_log_likelihood_kernel)
+log_likelihood_kernel = njit_serial(_log_likelihood_kernel)
 
 
-backward_kernel = njit_parallel(_backward_kernel)
-backward_kernel_serial = njit_serial_copy(_backward_kernel)
+backward_kernel = njit_serial(_backward_kernel)
 
 
-sample_kernel = njit_parallel(_sample_kernel)
-sample_kernel_serial = njit_serial_copy(_sample_kernel)
+sample_kernel = njit_serial(_sample_kernel)

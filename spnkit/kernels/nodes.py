@@ -12,9 +12,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import prange
 
-from .._numba_config import njit_parallel, njit_serial, njit_serial_copy
+from .._numba_config import njit_serial
 from .logspace import log_up_chunk
 from .scaled import FLAG_EXPONENT, LN2, SCALE_ZERO, scaled_up_chunk
 
@@ -33,13 +32,13 @@ def _row_log(M, SC, r, g, b):
 def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow, erow,
                          leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                          nodes, WS_M, WS_SC,
-                         WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag):
+                         WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, t0, t1):
     """``out[row, i]`` = log value of node ``nodes[i]``; ``out_flag`` marks rows to redo."""
     n = X.shape[0]
     T = WS_M.shape[0]
     nchunks = (n + B - 1) // B
     dummy = np.zeros((1, 1), dtype=np.int32)
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         M = WS_M[t]
         SC = WS_SC[t]
         for ci in range(t, nchunks, T):
@@ -70,13 +69,13 @@ def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
 
 
 def _log_nodes_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col, sum_pos,
-                      nodes, WS_V, out):
+                      nodes, WS_V, out, t0, t1):
     """Float64 log-space reference: ``out[row, i]`` = log value of node ``nodes[i]``."""
     n = X.shape[0]
     T = WS_V.shape[0]
     nchunks = (n + B - 1) // B
     dummy = np.zeros((1, 1), dtype=np.int32)
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         V = WS_V[t]
         for ci in range(t, nchunks, T):
             r0 = ci * B
@@ -88,7 +87,5 @@ def _log_nodes_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_
                     out[r0 + b, i] = V[nodes[i], b]
 
 
-scaled_nodes_kernel = njit_parallel(_scaled_nodes_kernel)
-scaled_nodes_kernel_serial = njit_serial_copy(_scaled_nodes_kernel)
-log_nodes_kernel = njit_parallel(_log_nodes_kernel)
-log_nodes_kernel_serial = njit_serial_copy(_log_nodes_kernel)
+scaled_nodes_kernel = njit_serial(_scaled_nodes_kernel)
+log_nodes_kernel = njit_serial(_log_nodes_kernel)

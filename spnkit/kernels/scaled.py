@@ -46,9 +46,8 @@ import math
 
 import numba
 import numpy as np
-from numba import prange
 
-from .._numba_config import CACHE, njit_parallel, njit_serial, njit_serial_copy
+from .._numba_config import CACHE, njit_serial
 from .row import scaled_up_row
 from .scaling import (
     ACC32_MAX_CHILDREN,
@@ -69,7 +68,7 @@ from .scaling import (
 # (the constants are re-exported: docs and callers name them kernels.scaled.*)
 __all__ = ["ACC32_MAX_CHILDREN", "FLAG_EXPONENT", "GROUP_LEAF", "GROUP_PRODUCT", "GROUP_SUM",
            "GROUP_TRACKED", "GROUP_UNIT", "LN2", "LONG_PRODUCT", "SCALE_ZERO", "TRACK_EVERY",
-           "gated_zero_scale", "root_log", "scaled_ll_kernel", "scaled_ll_kernel_serial",
+           "gated_zero_scale", "root_log", "scaled_ll_kernel",
            "scaled_up_chunk", "scaled_up_row", "tracked_product", "weight_sums"]
 
 
@@ -531,7 +530,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
 def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow, erow,
                      leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                      maxmode, WS_M, WS_SC,
-                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag):
+                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, t0, t1):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
     n = X.shape[0]
     T = WS_M.shape[0]
@@ -539,7 +538,7 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
     root = ptr.shape[0] - 2
     groot = node_grp[root]
     dummy = np.zeros((1, 1), dtype=np.int32)
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
@@ -550,5 +549,4 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
             root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
 
 
-scaled_ll_kernel = njit_parallel(_scaled_ll_kernel)
-scaled_ll_kernel_serial = njit_serial_copy(_scaled_ll_kernel)
+scaled_ll_kernel = njit_serial(_scaled_ll_kernel)

@@ -59,3 +59,35 @@ def test_pickle_has_no_work_buffers(net_and_data):
     assert len(after) == before
     back = pickle.loads(after)
     np.testing.assert_array_equal(back.log_likelihood(data[2]), net.log_likelihood(data[2]))
+
+
+def test_batch_threads_run_every_part_at_once():
+    """``_threads.run`` calls the kernel once per thread index, all at the same time (a
+    barrier of T parties only opens if they run concurrently), and waits for them."""
+    import threading
+
+    from spnkit import _threads
+
+    T = 3
+    barrier = threading.Barrier(T, timeout=10)
+    seen = []
+
+    def kernel(out, t0, t1):
+        barrier.wait()
+        out.append((t0, t1, threading.get_ident()))
+
+    _threads.run(kernel, T, seen)
+    assert sorted(s[:2] for s in seen) == [(0, 1), (1, 2), (2, 3)]
+    assert len({s[2] for s in seen}) == T
+    assert any(s[2] == threading.get_ident() for s in seen)  # the caller takes one part
+
+
+def test_batch_thread_errors_reach_the_caller():
+    from spnkit import _threads
+
+    def kernel(t0, t1):
+        if t0 == 1:
+            raise RuntimeError("part 1 failed")
+
+    with pytest.raises(RuntimeError, match="part 1 failed"):
+        _threads.run(kernel, 2)
