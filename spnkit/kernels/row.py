@@ -108,14 +108,14 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
                 for n in range(n0, n1):
                     M[mrow[n], 0] = math.exp(LP[r0, leaf_col[n]] - si * LN2)
         elif gk == 4:
-            tracked_product(n0, g, 1, ptr, erow, mrow, gin_ptr, gin, M, SC, W64[0])
+            tracked_product(n0, g, np.int64(1), ptr, erow, mrow, gin_ptr, gin, M, SC, W64[0])
         elif gk == 3:
             s = 0
             for i in range(gin_ptr[g], gin_ptr[g + 1]):
                 s = max(s + SC[gin[i], 0], SCALE_ZERO)
             SC[g, 0] = s
             if gin[gin_ptr[g]] == 0:
-                gated_zero_scale(g, n0, n1, 1, ptr, egrp, erow, M, SC, W32[0], W32[1])
+                gated_zero_scale(g, n0, n1, np.int64(1), ptr, egrp, erow, M, SC, W32[0], W32[1])
             for n in range(n0, n1):
                 rn = mrow[n]
                 if rn >= 0:

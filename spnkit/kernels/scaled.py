@@ -279,7 +279,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                 shared = rec and not weighted
                 per_sum = rec and weighted
                 pair_ok = not multi and not per_sum and not maxmode
-                j = 0
+                j = np.int64(0)  # (not a literal 0: one compilation of the _track_*)
                 while j < C:
                     e = e0 + j
                     c = ch[e]
@@ -379,7 +379,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                     prow[b] *= FAC[h, b]
                     if shared:
                         if fused:
-                            _track_pair(M, c0, c1, -1, -1, j, nb, A1[0], AI[0])
+                            _track_pair(M, c0, c1, np.int32(-1), np.int32(-1), j, nb, A1[0], AI[0])
                         else:
                             _track_row(prow, j, nb, A1[0], AI[0])
                     k4 = 0
