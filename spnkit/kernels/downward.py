@@ -56,7 +56,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
             else:
                 V = WS_V[t]
                 log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
-                             sum_pos, maxmode, bool(True), weighted, V, arg)
+                             sum_pos, maxmode, True, weighted, V, arg)
                 for b in range(nb):
                     val[r0 + b] = V[root, b]
                     out_flag[r0 + b] = 0

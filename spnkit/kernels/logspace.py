@@ -96,7 +96,7 @@ def _log_likelihood_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, 
             r0 = ci * B
             nb = min(B, n - r0)
             log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
-                         sum_pos, maxmode, bool(False), bool(True), V, dummy)
+                         sum_pos, maxmode, False, True, V, dummy)
             for b in range(nb):
                 out[r0 + b] = V[root, b]
 
@@ -181,7 +181,7 @@ def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_c
             r0 = ci * B
             nb = min(B, n - r0)
             log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
-                         sum_pos, bool(False), bool(False), bool(True), V, dummy)
+                         sum_pos, False, False, True, V, dummy)
             log_down_chunk(nb, kind, ptr, ch, logw, V, D)
             for b in range(nb):
                 ll[r0 + b] = V[root, b]
@@ -240,7 +240,7 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
             r0 = ci * B
             nb = min(B, n - r0)
             log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
-                         sum_pos, bool(False), bool(False), bool(True), V, dummy)
+                         sum_pos, False, False, True, V, dummy)
             for b in range(nb):
                 ll[r0 + b] = V[root, b]
                 live[b] = 1 if V[root, b] != NEG_INF else 0

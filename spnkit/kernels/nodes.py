@@ -81,7 +81,7 @@ def _log_nodes_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_
             r0 = ci * B
             nb = min(B, n - r0)
             log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,
-                         sum_pos, bool(False), bool(False), bool(True), V, dummy)
+                         sum_pos, False, False, True, V, dummy)
             for b in range(nb):
                 for i in range(nodes.shape[0]):
                     out[r0 + b, i] = V[nodes[i], b]

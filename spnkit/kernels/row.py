@@ -194,12 +194,15 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
                         if multi:
                             x *= FAC[egrp[e], 0]
                         prow[j] = x
-                # every sum of the block: one contiguous dot product (or max)
-                for k in range(bn1 - bn0):
-                    wk = np.uint64(e0 + k * C)
-                    acc = 0.0
-                    den = 0.0
-                    if rec:
+                # every sum of the block: one contiguous dot product (or max); with
+                # ``rec`` also the chosen child (a loop of its own: ``rec`` is a plain
+                # bool, and tested per sum it cost single-row MPE ~5 %)
+                K = bn1 - bn0
+                if rec:
+                    for k in range(K):
+                        wk = np.uint64(e0 + k * C)
+                        acc = 0.0
+                        den = 0.0
                         best = -1.0
                         bj = 0
                         for j in range(C):
@@ -215,7 +218,18 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
                                 best = cr
                                 bj = j
                         arg[sum_pos[bn0 + k], 0] = bj
-                    elif maxmode:
+                        if not maxmode:
+                            acc = 1.0 if acc == den else acc / den
+                        v = np.float32(acc)
+                        M[mrow[bn0 + k], 0] = v
+                        gm = max(gm, v)
+                    bn0 = bn1
+                    continue
+                for k in range(K):
+                    wk = np.uint64(e0 + k * C)
+                    acc = 0.0
+                    den = 0.0
+                    if maxmode:
                         # (a maximum is exact in float32)
                         accm = np.float32(0.0)
                         for j in range(_U0, np.uint64(C)):

@@ -5,7 +5,9 @@ literal, and compiles the callee again for every combination of literals; the
 scaled upward pass costs several seconds per compilation on a cold cache. So the
 kernels pass plain values (``bool(True)``, ``np.int64(1)``). Checked on the sources:
 with a warm cache the callees are never typed, so their signatures cannot be
-inspected in a test.
+inspected in a test. (The float64 log-space pass ``log_up_chunk`` keeps its literal
+specialisations: it compiles in ~0.5 s, and the generic one made the fallback of
+``node_log_values`` ~5 % slower.)
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 
 import spnkit
 
-BIG = {"scaled_up_chunk", "scaled_up_row", "log_up_chunk", "tracked_product", "gated_zero_scale",
+BIG = {"scaled_up_chunk", "scaled_up_row", "tracked_product", "gated_zero_scale",
        "_track_pair", "_track_row", "_track_weighted"}
 
 
@@ -41,5 +43,5 @@ def test_no_literal_reaches_an_upward_pass_or_its_helpers():
 
 def test_the_check_finds_a_literal():
     assert _literal_calls("scaled_up_chunk(X, True, bool(False), m)") == [(1, "scaled_up_chunk")]
-    assert _literal_calls("log_up_chunk(X, bool(True), m)") == []
+    assert _literal_calls("scaled_up_row(X, bool(True), m)") == []
     assert _literal_calls("tracked_product(n0, g, 1, p)") == [(1, "tracked_product")]
