@@ -26,7 +26,8 @@ fallback to the float64 log-space path for rows that could underflow;
 
 Threads: a network can be queried from many threads at once (work buffers are per
 thread, parameters are replaced, never written in place, and the kernels release
-the GIL); each batch query also runs parallel over chunks of rows.
+the GIL); each batch query also runs parallel over chunks of rows, on
+``numba.get_num_threads()`` threads (:mod:`spnkit._threads`).
 
 Precision (what each path guarantees; tested in ``tests/core/test_precision.py``):
 
