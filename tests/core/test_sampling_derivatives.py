@@ -146,7 +146,11 @@ def test_expected_counts_match_brute_force_posteriors(seed):
             s = int(net._sum_pos[net.index_of(node.name)])
             ref[net.sum_edge_ptr[s] + i] += p
     np.testing.assert_allclose(counts, ref, rtol=1e-6, atol=1e-9)
-    assert total == pytest.approx(sum(np.log(naive_marginal(root, x)) for x in X), rel=1e-6)
+    # the float32 path's bound is 1e-6 relative on each P(x), i.e. 1e-6 absolute on each
+    # log P(x): a relative test of the log total fails when the total is near 0 (seen:
+    # -0.01648, off by 1.8e-8)
+    assert total == pytest.approx(sum(np.log(naive_marginal(root, x)) for x in X), rel=1e-6,
+                                  abs=1e-6 * len(X))
 
 
 def test_soft_leaf_stats_are_posterior_weighted():
