@@ -6,7 +6,7 @@
   are compiled serially and run on several threads by :mod:`spnkit._threads` (a
   ``prange`` compilation of an upward-pass kernel cost ~10 s on a cold cache).
 - ``nogil=True``: kernels release the GIL, so threads querying one network (each
-  with its own work buffers, see ``CompiledSPN._workspace``) run in parallel.
+  with its own work buffers, see :mod:`spnkit.workspace`) run in parallel.
 - ``FASTMATH``: reassociation/contraction/approximate functions, but *not* the
   ``nnan``/``ninf`` flags, because the kernels rely on ``-inf`` (log 0) and NaN checks.
 

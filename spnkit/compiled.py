@@ -51,7 +51,6 @@ Precision (what each path guarantees; tested in ``tests/core/test_precision.py``
 
 from __future__ import annotations
 
-import threading
 from typing import Any
 
 import numpy as np
@@ -80,6 +79,7 @@ from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
 from .layout import Layout, row_plan
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum, topological_order
 from .structure.validity import ValidityReport, validate
+from .workspace import WorkSizes, Workspace
 
 __all__ = ["CheckedData", "CompiledSPN", "compile"]
 
@@ -388,7 +388,9 @@ class CompiledSPN:
         self._build_state_tables()
         #: free-form JSON-able metadata saved with the model (e.g. class names)
         self.metadata: dict[str, Any] = {}
-        self._tls = threading.local()
+        self._ws = Workspace(WorkSizes(
+            num_nodes=self.num_nodes, num_rows=self._num_rows, num_groups=self.num_groups,
+            num_vars=self.num_vars, max_fanin=self._max_fanin, max_block=self._dense_k))
         self._set_sum_weights(sum_weights)
         self.depth = self._compute_depth()
 
@@ -524,6 +526,12 @@ class CompiledSPN:
         return int(self._weights.size) + leaf
 
     @property
+    def workspace(self) -> Workspace:
+        """The queries' work buffers (per thread, reused between calls; see
+        :mod:`spnkit.workspace`)."""
+        return self._ws
+
+    @property
     def weights(self) -> np.ndarray:
         """Linear sum weights, one per sum edge (read-only; see ``set_weights``)."""
         return self._weights
@@ -600,7 +608,7 @@ class CompiledSPN:
         new.__dict__.update(self.__dict__)
         new._tables = [tb.copy() for tb in self._tables]
         new.metadata = dict(self.metadata)
-        new._tls = threading.local()
+        new._ws = self._ws.fresh()
         new._set_sum_weights(self._weights.copy())
         new._build_state_tables()
         return new
@@ -821,59 +829,6 @@ class CompiledSPN:
             B = aligned
         return T, B
 
-    def _workspace(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
-        """This thread's reusable work buffer ``name`` (never shared between threads)."""
-        cache = getattr(self._tls, "ws", None)
-        if cache is None:
-            cache = self._tls.ws = {}
-        key = (name, shape, np.dtype(dtype).str)
-        ws = cache.get(key)
-        if ws is None:
-            # keep one workspace per name (drop buffers of other shapes)
-            for k in [k for k in cache if k[0] == name]:
-                del cache[k]
-            ws = np.zeros(shape, dtype=dtype)
-            cache[key] = ws
-        return ws
-
-    def __getstate__(self) -> dict[str, Any]:
-        """Pickle the layout and parameters, never the per-thread work buffers."""
-        state = dict(self.__dict__)
-        state.pop("_tls", None)
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._tls = threading.local()
-
-    def _scaled_ws(self, T: int, B: int):
-        """The scaled upward pass's work buffers for T threads x B columns (this thread's;
-        the last tuple is kept, so a run of same-size calls costs one lookup)."""
-        last = getattr(self._tls, "scaled_ws", None)
-        if last is not None and last[0] == (T, B):
-            return last[1]
-        ws = self._new_scaled_ws(T, B)
-        self._tls.scaled_ws = ((T, B), ws)
-        return ws
-
-    def _new_scaled_ws(self, T: int, B: int):
-        G, nv = self.num_groups, max(self.num_vars, 1)
-        return (self._workspace("M", (T, self._num_rows, B), np.float32),
-                self._workspace("SC", (T, G, B), np.int64),
-                self._workspace("FAC", (T, G, B), np.float32),
-                self._workspace("XT", (T, nv, B), np.float64),
-                # row 3 also holds one block's child values in single-row chunks
-                self._workspace("W32", (T, 4, max(B, self._max_fanin)), np.float32),
-                self._workspace("W64", (T, 1, B), np.int64),
-                self._workspace("WI", (T, 3, B), np.int32),
-                # block accumulators and best values (float32), wide-sum partial sums
-                self._workspace("A", (T, 2, self._dense_k, B), np.float32),
-                self._workspace("A64", (T, self._dense_k, B), np.float64),
-                self._workspace("AI", (T, self._dense_k, B), np.int32))
-
-    def _log_ws(self, T: int, B: int, name: str = "V") -> np.ndarray:
-        return self._workspace(name, (T, self.num_nodes, B), np.float64)
-
     @staticmethod
     def _check_method(method: str, dtype: str | None = None) -> str:
         """The path to run: ``method``, or the one ``dtype`` selects."""
@@ -901,7 +856,7 @@ class CompiledSPN:
                                  self._wlin, self._egrp, self._mrow, self._erow, self.leaf_var,
                                  self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
                                  self._ltab, self._ltab_max, self.node_grp,
-                                 maxmode, *self._scaled_ws(T, B),
+                                 maxmode, *self._ws.scaled(T, B),
                                  o, flag)
                 redo = np.flatnonzero(flag)
                 if redo.size:
@@ -918,7 +873,7 @@ class CompiledSPN:
         T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
         _threads.run(log_likelihood_kernel, T, Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                               self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
-                              self._sum_pos, maxmode, self._log_ws(T, B), out)
+                              self._sum_pos, maxmode, self._ws.log_values(T, B), out)
         return out
 
     def _mpe_pass(self, Xf: np.ndarray, maxmode: bool, weighted: bool, do_counts: bool,
@@ -964,16 +919,16 @@ class CompiledSPN:
         flag = np.zeros(nr, dtype=np.int32)
         counts = np.zeros((T, max(self._weights.size, 1) if do_counts else 1), dtype=np.float64)
         if method_code == 0:
-            ws = self._scaled_ws(T, B)
+            ws = self._ws.scaled(T, B)
             V = np.zeros((1, 1, 1))
         else:
             ws = tuple(np.zeros((T,) + (1,) * k, dtype=d) for k, d in
                        [(2, np.float32), (2, np.int64), (2, np.float32), (2, np.float64),
                         (2, np.float32), (2, np.int64), (2, np.int32), (3, np.float32),
                         (2, np.float64), (2, np.int32)])
-            V = self._log_ws(T, B)
-        arg = self._workspace("ARG", (T, max(self.num_sums, 1), B), np.int32)
-        reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
+            V = self._ws.log_values(T, B)
+        arg = self._ws.buffer("ARG", (T, max(self.num_sums, 1), B), np.int32)
+        reach = self._ws.buffer("REACH", (T, self.num_nodes), np.uint64)
         _threads.run(mpe_kernel, T,
                      Xc, LP, B, method_code, maxmode, weighted, do_counts, fill, self.kind,
                    self.child_ptr, self.child_idx, self.log_weights, self._wlin, self.leaf_var,
@@ -1072,7 +1027,7 @@ class CompiledSPN:
                      self._bend, self._rplan, self.child_ptr, self.child_idx, self._wlin, self._egrp,
                      self._mrow, self._erow, self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos,
                      self._gtab, self._ltab, self._ltab_max,
-                     self.node_grp, idx, *self._scaled_ws(T, B), o, flag)
+                     self.node_grp, idx, *self._ws.scaled(T, B), o, flag)
                 redo = np.flatnonzero(flag)
                 if redo.size:
                     Xr = Xc[redo]
@@ -1102,7 +1057,7 @@ class CompiledSPN:
         _threads.run(log_nodes_kernel, T,
                      Xc, LP, B, self.kind, self.child_ptr, self.child_idx, self.log_weights,
              self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos, idx,
-             self._log_ws(T, B), out)
+             self._ws.log_values(T, B), out)
         return out
 
     def log_max_product(self, X: Any, method: str = "scaled",
@@ -1169,12 +1124,12 @@ class CompiledSPN:
             LP = self._leaf_lp(Xc, False)
             T, B = self._threads_and_chunk(Xc.shape[0], LOG_CHUNK)
             o, lo, lc = Xc.copy(), leaf_of[sl].copy(), np.empty(Xc.shape[0])
-            reach = self._workspace("REACH", (T, self.num_nodes), np.uint64)
+            reach = self._ws.buffer("REACH", (T, self.num_nodes), np.uint64)
             # rows are numbered globally so chunking does not change the draws
             _threads.run(sample_kernel, T, Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
                           self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
                           self._sum_pos, seed, s,
-                          self._log_ws(T, B), reach, o, lo, lc)
+                          self._ws.log_values(T, B), reach, o, lo, lc)
             out[sl], leaf_of[sl], ll[sl] = o, lo, lc
         bad = np.flatnonzero(~np.isfinite(ll))
         if bad.size:
@@ -1235,17 +1190,17 @@ class CompiledSPN:
         T, B = self._threads_and_chunk(nr, SCALED_CHUNK)
         cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width, sel.size)
         flag = np.zeros(nr, dtype=np.int32)
-        ws = (self._workspace("GD", (T, self._num_rows, B), np.float64),
-              self._workspace("GP", (T, N, B) if want_full else (T, 1, 1), np.float64),
-              self._workspace("FAC64", (T, self.num_groups, B), np.float64),
-              self._workspace("PS", (T, 4, max(self._max_fanin, B)), np.float64),
-              self._workspace("Q", (T, self._dense_k, B), np.float64))
+        ws = (self._ws.buffer("GD", (T, self._num_rows, B), np.float64),
+              self._ws.buffer("GP", (T, N, B) if want_full else (T, 1, 1), np.float64),
+              self._ws.buffer("FAC64", (T, self.num_groups, B), np.float64),
+              self._ws.buffer("PS", (T, 4, max(self._max_fanin, B)), np.float64),
+              self._ws.buffer("Q", (T, self._dense_k, B), np.float64))
         _threads.run(scaled_flow_kernel, T,
                      Xc, LP, B, self.group_kind, self.group_ptr, self._gin_ptr, self._gin, self._bend,
              self._rplan, self.child_ptr, self.child_idx, self._wlin, self._egrp, self._mrow, self._erow,
              self.leaf_var, self.leaf_state, self.leaf_col, self._sum_pos, self._gtab,
              self._ltab, self._ltab_max, self.node_grp, self.kind, self._sedge, want_full,
-             sel, *self._scaled_ws(T, B), *ws, fo, cnt, ro, lc, flag)
+             sel, *self._ws.scaled(T, B), *ws, fo, cnt, ro, lc, flag)
         counts = cnt.sum(axis=0)[: self._weights.size]
         redo = np.flatnonzero(flag)
         if redo.size:
@@ -1274,7 +1229,7 @@ class CompiledSPN:
         _threads.run(backward_kernel, T, Xc, LP, B, self.kind, self.child_ptr, self.child_idx,
              self.log_weights, self.leaf_var, self.leaf_state, self.leaf_col,
              self._sum_pos, self._sedge, self._weights.size, want_full, sel,
-             self._log_ws(T, B), self._log_ws(T, B, "D"), fo, cnt, ro, lc)
+             self._ws.log_values(T, B), self._ws.log_values(T, B, "D"), fo, cnt, ro, lc)
         return lc, cnt.sum(axis=0)[: self._weights.size], fo, ro
 
     def log_derivatives(self, X: Any, method: str = "scaled", nodes: Any = None) -> np.ndarray:

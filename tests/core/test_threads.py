@@ -91,3 +91,21 @@ def test_batch_thread_errors_reach_the_caller():
 
     with pytest.raises(RuntimeError, match="part 1 failed"):
         _threads.run(kernel, 2)
+
+
+def test_workspace_is_per_thread_and_per_copy(net_and_data):
+    import threading
+
+    net, data = net_and_data
+    net.log_likelihood(data[2])
+    ws = net.workspace
+    mine = ws.scaled(1, 70)[0]
+    assert ws.scaled(1, 70)[0] is mine  # reused between calls
+    other = []
+    t = threading.Thread(target=lambda: other.append(ws.scaled(1, 70)[0]))
+    t.start()
+    t.join()
+    assert other[0] is not mine and other[0].shape == mine.shape
+    copy = net.copy()
+    assert copy.workspace.scaled(1, 70)[0] is not mine
+    np.testing.assert_array_equal(copy.log_likelihood(data[2]), net.log_likelihood(data[2]))
