@@ -46,9 +46,8 @@ import math
 
 import numba
 import numpy as np
-from numba import prange
 
-from .._numba_config import CACHE, njit_parallel, njit_serial, njit_serial_copy
+from .._numba_config import CACHE, njit_serial
 from .row import scaled_up_row
 from .scaling import (
     ACC32_MAX_CHILDREN,
@@ -69,7 +68,7 @@ from .scaling import (
 # (the constants are re-exported: docs and callers name them kernels.scaled.*)
 __all__ = ["ACC32_MAX_CHILDREN", "FLAG_EXPONENT", "GROUP_LEAF", "GROUP_PRODUCT", "GROUP_SUM",
            "GROUP_TRACKED", "GROUP_UNIT", "LN2", "LONG_PRODUCT", "SCALE_ZERO", "TRACK_EVERY",
-           "gated_zero_scale", "root_log", "scaled_ll_kernel", "scaled_ll_kernel_serial",
+           "gated_zero_scale", "root_log", "scaled_ll_kernel",
            "scaled_up_chunk", "scaled_up_row", "tracked_product", "weight_sums"]
 
 
@@ -133,6 +132,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
     WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
     AI = block argmax. One row (``nb == 1``) runs :func:`spnkit.kernels.row.scaled_up_row`
     with the row plan ``rplan``.
+
+    Callers pass ``maxmode``, ``rec`` and ``weighted`` as plain bools (``bool(True)``,
+    not ``True``): numba types a constant argument as a literal and compiles this pass
+    (several seconds cold) once more for every combination of literals.
     """
     if nb == 1:
         scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp,
@@ -276,7 +279,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                 shared = rec and not weighted
                 per_sum = rec and weighted
                 pair_ok = not multi and not per_sum and not maxmode
-                j = 0
+                j = np.int64(0)  # (not a literal 0: one compilation of the _track_*)
                 while j < C:
                     e = e0 + j
                     c = ch[e]
@@ -376,7 +379,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                     prow[b] *= FAC[h, b]
                     if shared:
                         if fused:
-                            _track_pair(M, c0, c1, -1, -1, j, nb, A1[0], AI[0])
+                            _track_pair(M, c0, c1, np.int32(-1), np.int32(-1), j, nb, A1[0], AI[0])
                         else:
                             _track_row(prow, j, nb, A1[0], AI[0])
                     k4 = 0
@@ -527,7 +530,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
 def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow, erow,
                      leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                      maxmode, WS_M, WS_SC,
-                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag):
+                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, t0, t1):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
     n = X.shape[0]
     T = WS_M.shape[0]
@@ -535,16 +538,15 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
     root = ptr.shape[0] - 2
     groot = node_grp[root]
     dummy = np.zeros((1, 1), dtype=np.int32)
-    for t in prange(T):
+    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         for ci in range(t, nchunks, T):
             r0 = ci * B
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
                             egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
-                            ltab_max, maxmode, False, True, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
+                            ltab_max, maxmode, bool(False), bool(True), WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
                             WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)
             root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
 
 
-scaled_ll_kernel = njit_parallel(_scaled_ll_kernel)
-scaled_ll_kernel_serial = njit_serial_copy(_scaled_ll_kernel)
+scaled_ll_kernel = njit_serial(_scaled_ll_kernel)
