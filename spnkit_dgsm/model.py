@@ -670,7 +670,8 @@ class DGSM(ClassifierMixin, BaseEstimator):
         for wt, t in zip(w, ts):
             m = self._cell_marginals(apply(grids, t), chunk, label)
             out += wt[:, None, None, None] * np.moveaxis(invert(np.moveaxis(m, -1, 1), t), 1, -1)
-        return out
+        onehot = np.eye(N_STATES)[np.clip(grids, 0, None)]  # observed cells: exactly one-hot
+        return np.where((grids >= 0)[..., None], onehot, out)
 
     def _cell_marginals(self, grids: np.ndarray, chunk: int, label: str | None) -> np.ndarray:
         """:meth:`cell_marginals` of the one network (no group sum)."""
