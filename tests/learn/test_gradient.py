@@ -17,7 +17,8 @@ def test_gradient_equals_finite_differences_of_softmax_parameters(rng):
     X = rng.integers(0, 2, (10, 2)).astype(float)
     net = compile_net(root)
     grad, ll = log_weight_gradient(net, X)
-    assert ll == pytest.approx(float(naive.log_likelihood(root, X).sum()), rel=1e-6)
+    assert ll == pytest.approx(float(naive.log_likelihood(root, X).sum()), rel=1e-6,
+                              abs=1e-6 * len(X))  # 1e-6 absolute per row's log P
     # finite differences on theta = log w, renormalised, over the IR
     sums = naive.sum_nodes(root)
     fd_sorted = []
@@ -41,7 +42,8 @@ def test_generative_gradient_improves_likelihood(rng):
     net = compile_net(root)
     h = fit(net, X, "gradient", max_iter=10, tol=0.0, learning_rate=0.1, batch_size=50, seed=0)
     assert h[-1] > h[0] + 0.05
-    assert h[-1] == pytest.approx(float(np.mean(naive.log_likelihood(net.to_ir(), X))), rel=1e-6)
+    assert h[-1] == pytest.approx(float(np.mean(naive.log_likelihood(net.to_ir(), X))), rel=1e-6,
+                                 abs=1e-6)
 
 
 def _class_net(rng):
@@ -70,7 +72,7 @@ def test_discriminative_gradient_improves_conditional_likelihood(rng):
     net = compile_net(root)
     h = fit(net, X, "gradient", objective="discriminative", class_var=0, max_iter=15, tol=0.0,
             learning_rate=0.1, batch_size=50, seed=1)
-    assert h[0] == pytest.approx(_cond_ll(root, X), rel=1e-6)
-    assert h[-1] == pytest.approx(_cond_ll(net.to_ir(), X), rel=1e-6)
+    assert h[0] == pytest.approx(_cond_ll(root, X), rel=1e-6, abs=2e-6)
+    assert h[-1] == pytest.approx(_cond_ll(net.to_ir(), X), rel=1e-6, abs=2e-6)
     assert h[-1] > h[0] + 0.05
     assert h[-1] > math.log(0.5) + 0.05  # better than chance

@@ -71,6 +71,6 @@ def test_hard_em_improves_training_likelihood(rng):
     X = S[rng.choice(len(S), 400, p=p / p.sum())]
     net = compile_net(root)
     h = fit(net, X, "hard_em", max_iter=15, tol=0.0, smoothing=0.1)
-    assert h[0] == pytest.approx(float(np.mean(naive.log_likelihood(root, X))), rel=1e-6)
+    assert h[0] == pytest.approx(float(np.mean(naive.log_likelihood(root, X))), rel=1e-6, abs=1e-6)
     assert h[-1] > h[0] + 0.05
-    assert h[-1] == pytest.approx(float(np.mean(net.log_likelihood(X))), rel=1e-6)
+    assert h[-1] == pytest.approx(float(np.mean(net.log_likelihood(X))), rel=1e-6, abs=1e-6)

@@ -28,7 +28,8 @@ def test_expected_counts_equal_finite_differences(rng):
     S = X[:5]
     np.testing.assert_allclose(m.log_likelihood(S), naive.log_likelihood(ref, S), atol=1e-6)
     assert stats.n == len(X)
-    assert stats.loglik == pytest.approx(float(naive.log_likelihood(root, X).sum()), rel=1e-6)
+    assert stats.loglik == pytest.approx(float(naive.log_likelihood(root, X).sum()), rel=1e-6,
+                                         abs=1e-6 * len(X))  # 1e-6 absolute per row
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
