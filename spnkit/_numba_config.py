@@ -2,9 +2,11 @@
 
 - ``cache=True``: compiled kernels are stored next to the sources, so a new process
   loads them instead of compiling (cached start-up well under a second).
-- ``parallel=True`` only for the input check (``kernels.checks``); the query kernels
-  are compiled serially and run on several threads by :mod:`spnkit._threads` (a
-  ``prange`` compilation of an upward-pass kernel cost ~10 s on a cold cache).
+- No ``parallel=True``: every kernel, the input check included, is compiled serially
+  and runs on several threads by :mod:`spnkit._threads` (a ``prange`` compilation of an
+  upward-pass kernel cost ~10 s on a cold cache, and a numba thread pool left spinning
+  after a parallel region took the second core from the query threads: B=64 on 2
+  threads ran at half the 1-thread rate).
 - ``nogil=True``: kernels release the GIL, so threads querying one network (each
   with its own work buffers, see :mod:`spnkit.workspace`) run in parallel.
 - ``FASTMATH``: reassociation/contraction/approximate functions, but *not* the
@@ -69,37 +71,13 @@ if CACHE:
     purge_stale_cache()
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
-#: options for kernels that run parallel over batch chunks
-PARALLEL_OPTS = {"cache": CACHE, "parallel": True, "fastmath": FASTMATH, "nogil": True}
 #: options for serial helpers called from kernels
 SERIAL_OPTS = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True}
-
-
-def njit_parallel(fn):
-    """Decorate a batch-parallel kernel with the project's numba options."""
-    return numba.njit(**PARALLEL_OPTS)(fn)
 
 
 def njit_serial(fn):
     """Decorate a serial (inlined into kernels) helper with the project's options."""
     return numba.njit(**SERIAL_OPTS)(fn)
-
-
-def njit_serial_copy(fn):
-    """A serial compilation of a ``prange`` kernel (its loops run as plain ``range``).
-
-    Used for batches that fit in one chunk, where waking the thread pool costs more
-    than the work. The copy gets its own qualified name so the two compilations have
-    separate cache entries.
-    """
-    import types
-
-    g = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + "_serial",
-                           fn.__defaults__, fn.__closure__)
-    g.__qualname__ = fn.__qualname__ + "_serial"
-    g.__doc__ = fn.__doc__
-    g.__module__ = fn.__module__
-    return numba.njit(**SERIAL_OPTS)(g)
 
 
 def njit_inline(fn):

@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from . import _numba_config, _threads
-from .kernels.checks import to_float_checked, to_float_checked_serial
+from .kernels.checks import to_float_checked
 from .kernels.downward import mpe_kernel
 from .kernels.flow import scaled_flow_kernel
 from .kernels.logspace import (
@@ -739,8 +739,11 @@ class CompiledSPN:
             Xf = np.empty(A.shape, dtype=np.float64)
         # one pass: convert and check the categorical states (parallel for large inputs)
         big = A.size >= _PARALLEL_CHECK_MIN and _numba_config.num_threads() > 1
-        kern = to_float_checked if big else to_float_checked_serial
-        if A.shape[0] == 0 or kern(A, self._state_limit, Xf):
+        T = min(_numba_config.num_threads(), A.shape[0]) if big else 1
+        bad = np.zeros(max(T, 1), dtype=np.uint8)
+        if A.shape[0]:
+            _threads.run(to_float_checked, T, A, self._state_limit, Xf, bad, T)
+        if not bad.any():
             return Xf
         self._raise_data_error(A, Xf, what)
         raise ValueError(f"{what}: invalid categorical states")  # pragma: no cover

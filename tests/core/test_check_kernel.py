@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import spnkit as sk
-from spnkit.kernels.checks import to_float_checked, to_float_checked_serial
+from spnkit import _threads
+from spnkit.kernels.checks import to_float_checked
 
 
 def net_of(states=(3, 2, 4), gaussian=True):
@@ -53,20 +54,26 @@ def test_check_data_matches_reference(dtype):
                 net.check_data(A)
 
 
-@pytest.mark.parametrize("kern", [to_float_checked, to_float_checked_serial])
-def test_kernel_flags_any_bad_entry(kern):
-    """Both compilations (the parallel one runs for large inputs): one bad entry anywhere
-    in a large input is found; real columns (limit -2) are not checked."""
+@pytest.mark.parametrize("T", [1, 2, 3])
+def test_kernel_flags_any_bad_entry(T):
+    """On 1-3 threads (row blocks; large inputs run on the query threads): one bad entry
+    anywhere in a large input is found; real columns (limit -2) are not checked."""
     rng = np.random.default_rng(1)
     n, m = 3000, 30
     limit = np.full(m, 3, dtype=np.int64)
     limit[-1] = -2
     A = rng.integers(-1, 3, (n, m)).astype(np.float64)
     A[:, -1] = np.nan
+
+    def ok(B, out):
+        bad = np.zeros(T, dtype=np.uint8)
+        _threads.run(to_float_checked, T, B, limit, out, bad, T)
+        return not bad.any()
+
     out = np.empty_like(A)
-    assert kern(A, limit, out)
+    assert ok(A, out)
     np.testing.assert_array_equal(out, A)
     for r, c, v in [(0, 0, 3.0), (n - 1, m - 2, -1.5), (1234, 7, np.nan), (2999, 0, -2.0)]:
         B = A.copy()
         B[r, c] = v
-        assert not kern(B, limit, np.empty_like(B))
+        assert not ok(B, np.empty_like(B))
