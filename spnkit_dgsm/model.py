@@ -35,6 +35,10 @@ from .symmetry import Transform, apply, canonical_augment, group, invert
 
 __all__ = ["DGSM", "check_polar", "em_iteration_cap"]
 
+#: parameters whose default changed after model files existed: a file without them was
+#: trained (and answers) with these values
+PARAMS_BEFORE_FILES_HAD_THEM = {"invariant": False}
+
 #: the network shapes of ``DGSM(architecture=...)``
 ARCHITECTURES = ("mixture", "dense")
 
@@ -739,7 +743,9 @@ class DGSM(ClassifierMixin, BaseEstimator):
 
     @classmethod
     def _from_metadata(cls, net: Any, meta: dict) -> DGSM:
-        params = {k: v for k, v in meta["params"].items() if k in cls._param_names()}
+        # files from before an option was added were trained without it
+        params = {**PARAMS_BEFORE_FILES_HAD_THEM,
+                  **{k: v for k, v in meta["params"].items() if k in cls._param_names()}}
         model = cls(**params)
         model.network_ = net
         model.architecture_ = model._resolve_architecture()

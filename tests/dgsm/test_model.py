@@ -188,3 +188,18 @@ def test_cell_marginals_match_posterior_of_each_cell(model, toy_data):
             np.testing.assert_allclose(marg[:, r, a, s], expect, atol=1e-4)
     observed = masked >= 0
     assert np.all(marg[observed].max(axis=-1) == 1.0)
+
+
+def test_a_model_file_from_before_invariance_loads_as_it_was_trained(model, tmp_path):
+    """Files written before ``invariant`` existed hold no such parameter; they were
+    trained and answered without it, so they load with ``invariant=False``."""
+    import spnkit
+
+    path = tmp_path / "old.spn"
+    model.save(path)
+    net = spnkit.load(path)
+    meta = dict(net.metadata["dgsm"])
+    meta["params"] = {k: v for k, v in meta["params"].items() if k != "invariant"}
+    old = DGSM._from_metadata(net, meta)
+    assert old.invariant is False
+    assert DGSM.load(path).invariant == model.invariant
