@@ -55,6 +55,7 @@ def test_score_samples_is_log_of_the_sum_over_classes(model, toy_data):
     )
     proba, log_px = model.classify_and_score(Xt[:5])
     np.testing.assert_allclose(log_px, model.score_samples(Xt[:5]), rtol=1e-6)
+    np.testing.assert_allclose(proba, np.exp(joint - log_px[:, None]), atol=1e-9)
     # the network's generic posterior (one upward pass per class value) agrees with the
     # one-pass class likelihoods (the invariant model averages those over its group,
     # tests/dgsm/test_symmetry.py)
