@@ -737,7 +737,8 @@ class CompiledSPN:
         else:
             A = np.ascontiguousarray(A)
             Xf = np.empty(A.shape, dtype=np.float64)
-        # one pass: convert and check the categorical states (parallel for large inputs)
+        # one pass: convert and check the categorical states (row blocks on the
+        # query threads for large inputs)
         big = A.size >= _PARALLEL_CHECK_MIN and _numba_config.num_threads() > 1
         T = min(_numba_config.num_threads(), A.shape[0]) if big else 1
         bad = np.zeros(max(T, 1), dtype=np.uint8)

@@ -533,7 +533,7 @@ class DGSM(ClassifierMixin, BaseEstimator):
 
     def _group(self) -> tuple[Transform, ...]:
         """The transforms every query sums over: the augmentation's group, or identity."""
-        if not getattr(self, "invariant", False):
+        if not self.invariant:
             return ((0, False),)
         return group(self.augment_shifts, self.augment_mirror)
 
@@ -618,10 +618,11 @@ class DGSM(ClassifierMixin, BaseEstimator):
         max-product value (``upward="max"``) or evidence likelihood (``"sum"``)."""
         best = np.full(len(grids), -np.inf)
         out = np.array(grids, dtype=np.int8)
-        for t in self._group():
+        ts = self._group()
+        for t in ts:
             rows = self._rows(apply(grids, t), y)
             filled, val = self.network_.mpe(rows, upward=upward)
-            if upward == "sum" and len(self._group()) > 1:
+            if upward == "sum" and len(ts) > 1:
                 val = self.network_.log_likelihood(rows)
             filled = invert(filled[:, :N_CELLS].reshape(grids.shape), t)
             better = val > best

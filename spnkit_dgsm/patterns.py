@@ -45,7 +45,9 @@ __all__ = ["DEFAULT_BANDS", "SCOPES", "PatternParams", "check_patches", "fit_pat
 DEFAULT_BANDS: tuple[tuple[int, int], ...] = ((0, 6), (6, 9), (9, 12))
 #: angle bins per patch (51.4 degrees). Note: 56 bins hold 7 such sectors, so the 180-degree
 #: turn of the augmentation moves patch borders by half a sector; 7 bins (45 degrees, the
-#: paper's view width) would map sectors onto sectors: not measured yet
+#: paper's view width) map sectors onto sectors, but measured on turned development frames
+#: they classified 0.8 points worse (``spnkit_dgsm.selection``); with ``DGSM(invariant=True)``
+#: the borders do not matter for turned frames
 DEFAULT_SECTOR_BINS = 8
 
 

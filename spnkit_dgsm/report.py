@@ -247,6 +247,9 @@ def _turned_rows(summary: dict) -> list[list[str]]:
     t = summary["turned"]
     n = len(t["floors"])
     aligned = summary.get("classification", {})
+    aligned_floors = [f.get("floor") for f in summary.get("folds", [])][:n]
+    if aligned_floors != list(t["floors"]):  # the main table's first folds are not these
+        aligned = {}
     rows = [["method", "classification rate % (mean per-class recall)",
              "aligned frames, same folds %", "plain rate % (fraction correct)", "how chosen"]]
     for k, (m, s, _v) in t["classification"].items():

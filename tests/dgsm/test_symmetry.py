@@ -22,7 +22,7 @@ def _source_bin(a: int, t) -> int:
     return ((N_ANGLES - 1 - a) - s) % N_ANGLES if mirrored else (a - s) % N_ANGLES
 
 
-def _moved(t, X):
+def _moved(X):
     rng = np.random.default_rng(0)
     return np.stack([apply(x, G4[i]) for x, i in zip(X, rng.integers(len(G4), size=len(X)))])
 
@@ -51,7 +51,7 @@ def test_canonical_augment_does_not_depend_on_which_copy_is_given():
     X = rng.integers(-1, 3, size=(7, N_RINGS, N_ANGLES))
     y = np.arange(7.0)
     A, ya = canonical_augment(X, y, G4)
-    B, yb = canonical_augment(_moved(0, X), y, G4)
+    B, yb = canonical_augment(_moved(X), y, G4)
     assert np.array_equal(A, B) and np.array_equal(ya, yb)
     # the same rows as the plain augmentation, grid by grid, only in another order
     P, yp = _augment(X, y, (28,), True)
@@ -98,7 +98,7 @@ def test_invariant_model_is_the_explicit_tied_copies_spn_and_the_same_in_every_f
     np.testing.assert_allclose(m.score_samples(Xt), np.logaddexp.reduce(joint, axis=1),
                                rtol=1e-9)
     # every query is the same in every frame, and a model fitted in turned frames is the same
-    turned = DGSM(**opts).fit(_moved(0, X), y)
+    turned = DGSM(**opts).fit(_moved(X), y)
     masked = Xt.copy()
     masked[:, :, 20:34] = -1
     for t in G4:
