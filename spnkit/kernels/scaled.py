@@ -73,6 +73,11 @@ __all__ = ["ACC32_MAX_CHILDREN", "FLAG_EXPONENT", "GROUP_LEAF", "GROUP_PRODUCT",
 
 
 
+#: larger than any child position (not the int32 maximum: LLVM folds a minimum with
+#: that into a masked store, which is slow on AMD Zen)
+NO_CHILD = np.int32(0x40000000)
+
+
 @njit_serial
 def _track_row(xr, j, nb, best, arg):
     """Running argmax over a block's children (by value alone): child ``j``'s row."""
@@ -80,21 +85,6 @@ def _track_row(xr, j, nb, best, arg):
     for b in range(nb):
         better = xr[b] > best[b]
         best[b] = xr[b] if better else best[b]
-        arg[b] = jj if better else arg[b]
-
-
-@njit_serial
-def _track_weighted(xr, w, j, nb, best, arg):
-    """Running argmax of ``w * xr`` over one sum's children (child ``j``; the first
-    maximum is kept). Its own function: written inline in the block loop, LLVM did not
-    vectorise it (weighted hard EM 1.4x slower). Keep it called from this one place:
-    calling it, or an identical copy (LLVM merges them), from the max-mode loop too made
-    weighted hard EM and batched MPE ~1.7x slower."""
-    jj = np.int32(j)
-    for b in range(nb):
-        x = w * xr[b]
-        better = x > best[b]
-        best[b] = x if better else best[b]
         arg[b] = jj if better else arg[b]
 
 
@@ -263,192 +253,219 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                 # wide sums: float32 partial sums of ACC32_MAX_CHILDREN children, added in
                 # float64 (A64)
                 wide = C > ACC32_MAX_CHILDREN and not maxmode
+                # shared: the choice by S_c alone is one running argmax per block (row 0
+                # of A1/AI), so the sums keep the fast accumulation paths; per_sum: the
+                # choice by w_c S_c, sum by sum
+                shared = rec and not weighted
+                per_sum = rec and weighted
+                # the largest terms as int32 bit patterns: the sums' values in max mode
+                BI = (A0 if maxmode else A1).view(np.int32)
                 for k in range(K):
                     for b in range(nb):
                         A0[k, b] = 0.0
                     if wide:
                         for b in range(nb):
                             A64[k, b] = 0.0
-                    if rec:
+                    if per_sum:
                         for b in range(nb):
-                            A1[k, b] = -1.0
-                            AI[k, b] = 0
+                            A1[k, b] = 0.0
+                            AI[k, b] = NO_CHILD
+                if shared:
+                    for b in range(nb):
+                        A1[0, b] = -1.0
+                        AI[0, b] = 0
                 # (weight_sums mirrors the order of the adds below, pairs included)
-                # shared: the choice by S_c alone is one argmax per block (row 0 of
-                # A1/AI), so the sums keep the fast accumulation paths
-                shared = rec and not weighted
-                per_sum = rec and weighted
-                pair_ok = not multi and not per_sum and not maxmode
-                j = np.int64(0)  # (not a literal 0: one compilation of the _track_*)
-                while j < C:
-                    e = e0 + j
-                    c = ch[e]
-                    if wide and j > 0 and j % ACC32_MAX_CHILDREN == 0:
-                        for k in range(K):
-                            for b in range(nb):
-                                A64[k, b] += A0[k, b]
-                                A0[k, b] = 0.0
-                    if pair_ok and j + 1 < C and j % 2 == 0:
-                        # two children that are 2-factor products: one pass feeds
-                        # two edges of every sum (half the accumulator traffic)
-                        d = ch[e + 1]
-                        if (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
-                                and ptr[d + 1] - ptr[d] == 2):
-                            a0 = erow[ptr[c]]
-                            a1 = erow[ptr[c] + 1]
-                            b0 = erow[ptr[d]]
-                            b1 = erow[ptr[d] + 1]
-                            if shared:
-                                _track_pair(M, a0, a1, b0, b1, j, nb, A1[0], AI[0])
-                            k4 = 0
-                            while k4 + 4 <= K:
-                                wa0 = wlin[e0 + k4 * C + j]
-                                wa1 = wlin[e0 + (k4 + 1) * C + j]
-                                wa2 = wlin[e0 + (k4 + 2) * C + j]
-                                wa3 = wlin[e0 + (k4 + 3) * C + j]
-                                wb0 = wlin[e0 + k4 * C + j + 1]
-                                wb1 = wlin[e0 + (k4 + 1) * C + j + 1]
-                                wb2 = wlin[e0 + (k4 + 2) * C + j + 1]
-                                wb3 = wlin[e0 + (k4 + 3) * C + j + 1]
+                # Passes over the block's children: 0 the sums, 1 the largest term
+                # w_c S_c of every sum (its value in max mode), 2 the first child
+                # attaining it (the choice by w_c S_c). A running "if larger, keep" loop
+                # compiles to masked stores, several times slower on AMD Zen; a maximum
+                # of int32 bit patterns and a minimum of child positions do not.
+                for pss in range(1 if maxmode else 0, 3 if per_sum else (2 if maxmode else 1)):
+                    pair_ok = pss == 0 and not multi
+                    j = np.int64(0)  # (not a literal 0: one compilation of the _track_*)
+                    while j < C:
+                        e = e0 + j
+                        c = ch[e]
+                        if wide and pss == 0 and j > 0 and j % ACC32_MAX_CHILDREN == 0:
+                            for k in range(K):
                                 for b in range(nb):
-                                    # edge by edge, the order weight_sums mirrors
-                                    x = M[a0, b] * M[a1, b]
-                                    y = M[b0, b] * M[b1, b]
-                                    A0[k4, b] = A0[k4, b] + wa0 * x + wb0 * y
-                                    A0[k4 + 1, b] = A0[k4 + 1, b] + wa1 * x + wb1 * y
-                                    A0[k4 + 2, b] = A0[k4 + 2, b] + wa2 * x + wb2 * y
-                                    A0[k4 + 3, b] = A0[k4 + 3, b] + wa3 * x + wb3 * y
+                                    A64[k, b] += A0[k, b]
+                                    A0[k, b] = 0.0
+                        if pair_ok and j + 1 < C and j % 2 == 0:
+                            # two children that are 2-factor products: one pass feeds
+                            # two edges of every sum (half the accumulator traffic)
+                            d = ch[e + 1]
+                            if (mrow[c] < 0 and mrow[d] < 0 and ptr[c + 1] - ptr[c] == 2
+                                    and ptr[d + 1] - ptr[d] == 2):
+                                a0 = erow[ptr[c]]
+                                a1 = erow[ptr[c] + 1]
+                                b0 = erow[ptr[d]]
+                                b1 = erow[ptr[d] + 1]
+                                if shared:
+                                    _track_pair(M, a0, a1, b0, b1, j, nb, A1[0], AI[0])
+                                k4 = 0
+                                while k4 + 4 <= K:
+                                    wa0 = wlin[e0 + k4 * C + j]
+                                    wa1 = wlin[e0 + (k4 + 1) * C + j]
+                                    wa2 = wlin[e0 + (k4 + 2) * C + j]
+                                    wa3 = wlin[e0 + (k4 + 3) * C + j]
+                                    wb0 = wlin[e0 + k4 * C + j + 1]
+                                    wb1 = wlin[e0 + (k4 + 1) * C + j + 1]
+                                    wb2 = wlin[e0 + (k4 + 2) * C + j + 1]
+                                    wb3 = wlin[e0 + (k4 + 3) * C + j + 1]
+                                    for b in range(nb):
+                                        # edge by edge, the order weight_sums mirrors
+                                        x = M[a0, b] * M[a1, b]
+                                        y = M[b0, b] * M[b1, b]
+                                        A0[k4, b] = A0[k4, b] + wa0 * x + wb0 * y
+                                        A0[k4 + 1, b] = A0[k4 + 1, b] + wa1 * x + wb1 * y
+                                        A0[k4 + 2, b] = A0[k4 + 2, b] + wa2 * x + wb2 * y
+                                        A0[k4 + 3, b] = A0[k4 + 3, b] + wa3 * x + wb3 * y
+                                    k4 += 4
+                                for k in range(k4, K):
+                                    wa0 = wlin[e0 + k * C + j]
+                                    wb0 = wlin[e0 + k * C + j + 1]
+                                    for b in range(nb):
+                                        A0[k, b] = A0[k, b] + wa0 * (M[a0, b] * M[a1, b]) \
+                                            + wb0 * (M[b0, b] * M[b1, b])
+                                j += 2
+                                continue
+                        # the child row: a stored row, or a virtual product of stored rows
+                        rc = mrow[c]
+                        fused = False
+                        # (always into prow: assigning a row view to a variable costs an
+                        # atomic incref + decref per child, ~10 % of the pass)
+                        if rc >= 0:
+                            if multi:
+                                h = egrp[e]
+                                for b in range(nb):
+                                    prow[b] = M[rc, b] * FAC[h, b]
+                            else:
+                                for b in range(nb):
+                                    prow[b] = M[rc, b]
+                        else:
+                            f0 = ptr[c]
+                            f1 = ptr[c + 1]
+                            c0 = erow[f0]
+                            c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
+                            if f1 - f0 == 2 and pair_ok:
+                                fused = True
+                            elif f1 - f0 == 2:
+                                if multi:
+                                    h = egrp[e]
+                                    for b in range(nb):
+                                        prow[b] = M[c0, b] * M[c1, b] * FAC[h, b]
+                                else:
+                                    for b in range(nb):
+                                        prow[b] = M[c0, b] * M[c1, b]
+                            elif f1 - f0 == 4:
+                                c2 = erow[f0 + 2]
+                                c3 = erow[f0 + 3]
+                                if multi:
+                                    h = egrp[e]
+                                    for b in range(nb):
+                                        prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b]) \
+                                            * FAC[h, b]
+                                else:
+                                    for b in range(nb):
+                                        prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b])
+                            else:
+                                for b in range(nb):
+                                    prow[b] = M[c0, b]
+                                for f in range(f0 + 1, f1):
+                                    c2 = erow[f]
+                                    for b in range(nb):
+                                        prow[b] *= M[c2, b]
+                                if multi:
+                                    h = egrp[e]
+                                    for b in range(nb):
+                                        prow[b] *= FAC[h, b]
+                        if shared:
+                            if fused:
+                                _track_pair(M, c0, c1, np.int32(-1), np.int32(-1), j, nb, A1[0], AI[0])
+                            else:
+                                _track_row(prow, j, nb, A1[0], AI[0])
+                        k4 = 0
+                        if pss == 1:
+                            # the largest term, four sums at a time (bit patterns of
+                            # non-negative floats order as their values)
+                            while k4 + 4 <= K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                w1 = wlin[e0 + (k4 + 1) * C + j]
+                                w2 = wlin[e0 + (k4 + 2) * C + j]
+                                w3 = wlin[e0 + (k4 + 3) * C + j]
+                                for b in range(nb):
+                                    x = prow[b]
+                                    BI[k4, b] = max(BI[k4, b], np.float32(w0 * x).view(np.int32))
+                                    BI[k4 + 1, b] = max(BI[k4 + 1, b],
+                                                        np.float32(w1 * x).view(np.int32))
+                                    BI[k4 + 2, b] = max(BI[k4 + 2, b],
+                                                        np.float32(w2 * x).view(np.int32))
+                                    BI[k4 + 3, b] = max(BI[k4 + 3, b],
+                                                        np.float32(w3 * x).view(np.int32))
                                 k4 += 4
                             for k in range(k4, K):
-                                wa0 = wlin[e0 + k * C + j]
-                                wb0 = wlin[e0 + k * C + j + 1]
+                                w = wlin[e0 + k * C + j]
                                 for b in range(nb):
-                                    A0[k, b] = A0[k, b] + wa0 * (M[a0, b] * M[a1, b]) \
-                                        + wb0 * (M[b0, b] * M[b1, b])
-                            j += 2
+                                    BI[k, b] = max(BI[k, b], np.float32(w * prow[b]).view(np.int32))
+                            j += 1
                             continue
-                    # the child row: a stored row, or a virtual product of stored rows
-                    rc = mrow[c]
-                    fused = False
-                    # (always into prow: assigning a row view to a variable costs an
-                    # atomic incref + decref per child, ~10 % of the pass)
-                    if rc >= 0:
-                        if multi:
-                            h = egrp[e]
-                            for b in range(nb):
-                                prow[b] = M[rc, b] * FAC[h, b]
-                        else:
-                            for b in range(nb):
-                                prow[b] = M[rc, b]
-                    else:
-                        f0 = ptr[c]
-                        f1 = ptr[c + 1]
-                        c0 = erow[f0]
-                        c1 = erow[f0 + 1] if f1 - f0 > 1 else c0
-                        if f1 - f0 == 2 and pair_ok:
-                            fused = True
-                        elif f1 - f0 == 2:
-                            if multi:
-                                h = egrp[e]
+                        if pss == 2:
+                            # the first child whose term is the largest
+                            jj = np.int32(j)
+                            for k in range(k4, K):
+                                w = wlin[e0 + k * C + j]
                                 for b in range(nb):
-                                    prow[b] = M[c0, b] * M[c1, b] * FAC[h, b]
-                            else:
-                                for b in range(nb):
-                                    prow[b] = M[c0, b] * M[c1, b]
-                        elif f1 - f0 == 4:
-                            c2 = erow[f0 + 2]
-                            c3 = erow[f0 + 3]
-                            if multi:
-                                h = egrp[e]
-                                for b in range(nb):
-                                    prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b]) \
-                                        * FAC[h, b]
-                            else:
-                                for b in range(nb):
-                                    prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b])
-                        else:
-                            for b in range(nb):
-                                prow[b] = M[c0, b]
-                            for f in range(f0 + 1, f1):
-                                c2 = erow[f]
-                                for b in range(nb):
-                                    prow[b] *= M[c2, b]
-                            if multi:
-                                h = egrp[e]
-                                for b in range(nb):
-                                    prow[b] *= FAC[h, b]
-                    if shared:
+                                    hit = np.float32(w * prow[b]).view(np.int32) == BI[k, b]
+                                    AI[k, b] = min(AI[k, b], jj if hit else NO_CHILD)
+                            j += 1
+                            continue
                         if fused:
-                            _track_pair(M, c0, c1, np.int32(-1), np.int32(-1), j, nb, A1[0], AI[0])
-                        else:
-                            _track_row(prow, j, nb, A1[0], AI[0])
-                    k4 = 0
-                    if fused:
-                        # product of two stored rows computed inside the accumulation
-                        while k4 + 4 <= K:
-                            w0 = wlin[e0 + k4 * C + j]
-                            w1 = wlin[e0 + (k4 + 1) * C + j]
-                            w2 = wlin[e0 + (k4 + 2) * C + j]
-                            w3 = wlin[e0 + (k4 + 3) * C + j]
-                            for b in range(nb):
-                                x = M[c0, b] * M[c1, b]
-                                A0[k4, b] += w0 * x
-                                A0[k4 + 1, b] += w1 * x
-                                A0[k4 + 2, b] += w2 * x
-                                A0[k4 + 3, b] += w3 * x
-                            k4 += 4
-                        if k4 + 2 <= K:
-                            w0 = wlin[e0 + k4 * C + j]
-                            w1 = wlin[e0 + (k4 + 1) * C + j]
-                            for b in range(nb):
-                                x = M[c0, b] * M[c1, b]
-                                A0[k4, b] += w0 * x
-                                A0[k4 + 1, b] += w1 * x
-                            k4 += 2
-                        if k4 < K:
-                            w0 = wlin[e0 + k4 * C + j]
-                            for b in range(nb):
-                                A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
-                            k4 += 1
-                    elif not per_sum and not maxmode:
-                        # four sums at a time: one pass over the child row feeds 4 rows
-                        while k4 + 4 <= K:
-                            w0 = wlin[e0 + k4 * C + j]
-                            w1 = wlin[e0 + (k4 + 1) * C + j]
-                            w2 = wlin[e0 + (k4 + 2) * C + j]
-                            w3 = wlin[e0 + (k4 + 3) * C + j]
-                            for b in range(nb):
-                                x = prow[b]
-                                A0[k4, b] += w0 * x
-                                A0[k4 + 1, b] += w1 * x
-                                A0[k4 + 2, b] += w2 * x
-                                A0[k4 + 3, b] += w3 * x
-                            k4 += 4
-                    for k in range(k4, K):
-                        w = wlin[e0 + k * C + j]
-                        if per_sum:
-                            # branch-free best-child tracking by w_c S_c, in loops with
-                            # at most two written rows (more and LLVM gives up
-                            # vectorising)
-                            if maxmode:
-                                # the best child is the one giving the maximum
-                                jj = np.int32(j)
+                            # product of two stored rows computed inside the accumulation
+                            while k4 + 4 <= K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                w1 = wlin[e0 + (k4 + 1) * C + j]
+                                w2 = wlin[e0 + (k4 + 2) * C + j]
+                                w3 = wlin[e0 + (k4 + 3) * C + j]
                                 for b in range(nb):
-                                    t = w * prow[b]
-                                    better = t > A0[k, b]
-                                    A0[k, b] = t if better else A0[k, b]
-                                    AI[k, b] = jj if better else AI[k, b]
-                            else:
+                                    x = M[c0, b] * M[c1, b]
+                                    A0[k4, b] += w0 * x
+                                    A0[k4 + 1, b] += w1 * x
+                                    A0[k4 + 2, b] += w2 * x
+                                    A0[k4 + 3, b] += w3 * x
+                                k4 += 4
+                            if k4 + 2 <= K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                w1 = wlin[e0 + (k4 + 1) * C + j]
                                 for b in range(nb):
-                                    A0[k, b] += w * prow[b]
-                                _track_weighted(prow, w, j, nb, A1[k], AI[k])
-                        elif maxmode:
-                            for b in range(nb):
-                                A0[k, b] = max(A0[k, b], w * prow[b])
+                                    x = M[c0, b] * M[c1, b]
+                                    A0[k4, b] += w0 * x
+                                    A0[k4 + 1, b] += w1 * x
+                                k4 += 2
+                            if k4 < K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                for b in range(nb):
+                                    A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
+                                k4 += 1
                         else:
+                            # four sums at a time: one pass over the child row feeds 4 rows
+                            while k4 + 4 <= K:
+                                w0 = wlin[e0 + k4 * C + j]
+                                w1 = wlin[e0 + (k4 + 1) * C + j]
+                                w2 = wlin[e0 + (k4 + 2) * C + j]
+                                w3 = wlin[e0 + (k4 + 3) * C + j]
+                                for b in range(nb):
+                                    x = prow[b]
+                                    A0[k4, b] += w0 * x
+                                    A0[k4 + 1, b] += w1 * x
+                                    A0[k4 + 2, b] += w2 * x
+                                    A0[k4 + 3, b] += w3 * x
+                                k4 += 4
+                        for k in range(k4, K):
+                            w = wlin[e0 + k * C + j]
                             for b in range(nb):
                                 A0[k, b] += w * prow[b]
-                    j += 1
+                        j += 1
                 for k in range(K):
                     n = bn0 + k
                     rn = mrow[n]
