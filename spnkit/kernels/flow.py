@@ -130,17 +130,48 @@ def _block_back(bn0, bn1, ptr, ch, wlin, egrp, mrow, erow, sedge, nb, strict, M,
                 ra = erow[f]
                 for b in range(nb):
                     XV[b] *= M[ra, b]
+        # AC = sum_k w_kj Q_k and each edge's count sum_b w_kj Q_k XV, four sums
+        # at a time (fewer, longer loops)
         for b in range(nb):
             AC[b] = 0.0
-        for k in range(K):
+        k = 0
+        while k + 4 <= K:
             ek = e0 + k * C + j
-            w = wlin[ek]
+            w0 = np.float64(wlin[ek])
+            w1 = np.float64(wlin[ek + C])
+            w2 = np.float64(wlin[ek + 2 * C])
+            w3 = np.float64(wlin[ek + 3 * C])
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            s3 = 0.0
+            for b in range(nb):
+                t0 = w0 * Q[k, b]
+                t1 = w1 * Q[k + 1, b]
+                t2 = w2 * Q[k + 2, b]
+                t3 = w3 * Q[k + 3, b]
+                xv = XV[b]
+                a = (t0 + t1) + (t2 + t3)
+                AC[b] += a
+                s0 += t0 * xv
+                s1 += t1 * xv
+                s2 += t2 * xv
+                s3 += t3 * xv
+            cnt[sedge[ek]] += s0
+            cnt[sedge[ek + C]] += s1
+            cnt[sedge[ek + 2 * C]] += s2
+            cnt[sedge[ek + 3 * C]] += s3
+            k += 4
+        while k < K:
+            ek = e0 + k * C + j
+            w = np.float64(wlin[ek])
             s = 0.0
             for b in range(nb):
                 t = w * Q[k, b]
                 AC[b] += t
                 s += t * XV[b]
             cnt[sedge[ek]] += s
+            k += 1
         for b in range(nb):
             AC[b] *= FAC[h, b]
         if rc >= 0:
@@ -150,7 +181,16 @@ def _block_back(bn0, bn1, ptr, ch, wlin, egrp, mrow, erow, sedge, nb, strict, M,
             if strict:
                 for b in range(nb):
                     GP[c, b] += AC[b]
-            _push_product(ptr[c], ptr[c + 1], erow, M, Gd, nb, AC, XW, SCR[0])
+            f0 = ptr[c]
+            if ptr[c + 1] - f0 == 2:
+                # (inline: a helper call per child costs reference counts per array)
+                ra = erow[f0]
+                rb = erow[f0 + 1]
+                for b in range(nb):
+                    Gd[ra, b] += AC[b] * M[rb, b]
+                    Gd[rb, b] += AC[b] * M[ra, b]
+            else:
+                _push_product(f0, ptr[c + 1], erow, M, Gd, nb, AC, XW, SCR[0])
 
 
 @njit_serial

@@ -176,7 +176,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                     x = XT[var, b]
                     p = miss if x < 0.0 else ltab[col, np.int64(x)]
                     M[rn, b] = p
-                    gmax[b] = max(gmax[b], M[rn, b])
+                    gbits[b] = max(gbits[b], np.float32(p).view(np.int32))
             for b in range(nb):
                 if ((gbits[b] >> 23) & 0xFF) < FLAG_EXPONENT:
                     flag[b] = 1
@@ -486,8 +486,9 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                             for b in range(nb):
                                 a = A0[k, b]
                                 M[rn, b] = np.float32(1.0) if a == d else a * r
+                    # (as bit patterns: a float maximum compiles to masked stores)
                     for b in range(nb):
-                        gmax[b] = max(gmax[b], M[rn, b])
+                        gbits[b] = max(gbits[b], np.float32(M[rn, b]).view(np.int32))
                     if rec:
                         sp = sum_pos[n]
                         ka = k if weighted else 0
