@@ -90,19 +90,27 @@ _METHODS = ("scaled", "log")
 _DTYPES = {"float32": "scaled", "float64": "log"}
 #: rows per kernel call (bounds the memory of leaf tables and outputs)
 ROWS_PER_CALL = 16384
-#: batch columns of a node-major chunk buffer
-SCALED_CHUNK = 64
-#: chunk columns of the queries that are one scaled upward pass (log_likelihood,
-#: log_max_product, node_log_values): wider chunks spread the per-chunk cost of the
-#: layout over more rows (B=1024 on the DGSM network: ~15 % faster than 64)
-UPWARD_CHUNK = 128
+#: Batch columns of a node-major chunk buffer, per query. Wider chunks spread the
+#: per-chunk cost of the layout's loops over more rows; the buffers grow with them
+#: (DGSM network, 13.3k buffer rows: 3.4 MB float32 values per thread at 64 columns).
+#: Measured on one core, DGSM network (benchmarks/bench_inference.py's net):
+#: one upward pass (log_likelihood, log_max_product, node_log_values): 256 columns,
+#: B=1024 ~10 % faster than 128 and ~30 % faster than 64 (on two threads too);
+UPWARD_CHUNK = 256
+#: MPE and hard-EM statistics (upward pass with recorded choices, then the walk,
+#: walk.MAX_ROWS rows at a time);
+SCALED_CHUNK = 128
+#: derivatives, flows and soft-EM statistics (float64 derivatives: twice the buffer):
+#: 128 columns, 2000 rows' expected counts 0.44 -> 0.34 s against 64;
+FLOW_CHUNK = 128
+#: the float64 log-space path
 LOG_CHUNK = 16
 #: input dtypes ``check_data`` converts and checks in one pass (others: a float64 copy first)
 _CHECK_DTYPES = tuple(np.dtype(t) for t in (np.int64, np.int32, np.float64, np.float32))
 #: inputs with at least this many entries are checked in parallel
 _PARALLEL_CHECK_MIN = 1 << 16
-# (the downward pass takes at most walk.MAX_ROWS rows per chunk)
-assert max(SCALED_CHUNK, LOG_CHUNK) <= WALK_MAX_ROWS
+# (sampling walks a log-space chunk at once: at most walk.MAX_ROWS rows)
+assert LOG_CHUNK <= WALK_MAX_ROWS
 
 
 class CheckedData:
@@ -1191,7 +1199,7 @@ class CompiledSPN:
         """Scaled upward + backward pass; flagged rows are redone on the log path."""
         nr, N = Xc.shape[0], self.num_nodes
         LP = self._leaf_lp(Xc, False, scaled=True)
-        T, B = self._threads_and_chunk(nr, SCALED_CHUNK)
+        T, B = self._threads_and_chunk(nr, FLOW_CHUNK)
         cnt, fo, ro, lc = self._backward_outputs(nr, T, want_full, width, sel.size)
         flag = np.zeros(nr, dtype=np.int32)
         ws = (self._ws.buffer("GD", (T, self._num_rows, B), np.float64),

@@ -10,18 +10,22 @@ import numpy as np
 from .._numba_config import njit_serial
 from .logspace import log_up_chunk
 from .scaled import root_log, scaled_up_chunk
-from .walk import sweep_down
+from .walk import MAX_ROWS, sweep_down
 
 
 @njit_serial
 def down_chunk(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, X, out,
                leaf_of, R, live, counts_row, sedge, do_counts, fill, val, out_flag):
-    """Downward selection of the rows r0..r0+nb of a chunk (skips flagged / zero rows)."""
-    for b in range(nb):
-        row = r0 + b
-        live[b] = 0 if (out_flag[row] != 0 or val[row] == -np.inf) else 1
-    sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, None,
-               None, 0, 0, X, out, leaf_of, R, live, counts_row, sedge, do_counts, fill)
+    """Downward selection of the rows r0..r0+nb of a chunk (skips flagged / zero rows),
+    walk.MAX_ROWS rows at a time."""
+    for s0 in range(0, nb, MAX_ROWS):
+        ns = min(MAX_ROWS, nb - s0)
+        for b in range(ns):
+            row = r0 + s0 + b
+            live[b] = 0 if (out_flag[row] != 0 or val[row] == -np.inf) else 1
+        sweep_down(r0 + s0, ns, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg,
+                   None, None, 0, 0, X, out, leaf_of, R, live, counts_row, sedge, do_counts,
+                   fill, s0)
 
 
 def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr, ch, logw, wlin,

@@ -246,7 +246,7 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
                 live[b] = 1 if V[root, b] != NEG_INF else 0
             sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, dummy,
                        logw, V, seed, row0, X, out, leaf_of, R, live, dummy_counts,
-                       dummy_sedge, False, True)
+                       dummy_sedge, False, True, 0)
 
 
 log_likelihood_kernel = njit_serial(_log_likelihood_kernel)

@@ -65,7 +65,7 @@ def _draw_child(m, b, ptr, ch, logw, V, seed, row_id):
 
 @njit_serial
 def _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, logw, V,
-              seed, row0, X, out, leaf_of, S, counts_row, sedge, do_counts, fill):
+              seed, row0, X, out, leaf_of, S, counts_row, sedge, do_counts, fill, c0):
     """One row: a depth-first walk of its tree (only the tree is visited); ``S`` is the
     stack (as uint64); the same choices as the batched pass."""
     S[0] = N - 1
@@ -80,7 +80,7 @@ def _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg
                 top += 1
         elif k == 2:
             if V is None:
-                e = ptr[m] + arg[sum_pos[m], 0]
+                e = ptr[m] + arg[sum_pos[m], c0]
             else:
                 e = _draw_child(m, 0, ptr, ch, logw, V, seed, row0 + r0)
             S[top] = ch[e]
@@ -98,18 +98,19 @@ def _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg
 
 @njit_serial
 def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, logw, V,
-               seed, row0, X, out, leaf_of, R, live, counts_row, sedge, do_counts, fill):
+               seed, row0, X, out, leaf_of, R, live, counts_row, sedge, do_counts, fill, c0):
     """Induced trees of the rows r0..r0+nb (nb <= 64) of ``X`` whose ``live[b]`` is 1
     (see the module). ``R``: (>= num_nodes,) uint64 scratch, bit b of ``R[node]`` = row
     b reaches the node (one row: the stack of :func:`_walk_one`); draws are keyed by the
     row id ``row0 + r0 + b``; ``do_counts`` adds 1 per row to every chosen sum edge;
     ``fill`` writes the reached leaves into ``out`` / ``leaf_of`` (else they are not
-    touched: counts only)."""
+    touched: counts only). The recorded choices of row ``b`` are column ``c0 + b`` of
+    ``arg`` (an upward chunk wider than 64 rows is walked 64 rows at a time)."""
     N = kind.shape[0]
     if nb == 1:
         if live[0] != 0:
             _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, logw,
-                      V, seed, row0, X, out, leaf_of, R, counts_row, sedge, do_counts, fill)
+                      V, seed, row0, X, out, leaf_of, R, counts_row, sedge, do_counts, fill, c0)
         return
     one = np.uint64(1)
     for n in range(N):
@@ -141,7 +142,7 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
             b = _DEBRUIJN_POS[((low * _DEBRUIJN) >> np.uint64(58)) & np.uint64(63)]
             if k == 2:
                 if V is None:
-                    e = e0 + arg[sp, b]
+                    e = e0 + arg[sp, c0 + b]
                 else:
                     e = _draw_child(m, b, ptr, ch, logw, V, seed, row0 + r0 + b)
                 R[ch[e]] |= low

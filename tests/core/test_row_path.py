@@ -165,3 +165,25 @@ def test_a_single_row_chunk_inside_a_batch():
     done, val = net.mpe(Xm)
     d1, v1 = net.mpe(Xm[-1:])
     assert np.array_equal(done[-1], d1[0]) and val[-1] == pytest.approx(v1[0], rel=1e-6)
+
+
+def test_chunks_wider_than_one_walk_match_row_by_row():
+    # an MPE / hard-EM chunk of more than walk.MAX_ROWS rows is walked 64 rows at a
+    # time; every row's completion and counts must be those of the row on its own
+    from spnkit.kernels.walk import MAX_ROWS
+
+    rng = np.random.default_rng(6)
+    root = cross_net(rng, num_vars=6)
+    net = sk.compile(root)
+    n = 2 * SCALED_CHUNK + 9
+    assert SCALED_CHUNK > MAX_ROWS
+    X = random_evidence(root, rng, n, p_missing=0.4)
+    for upward in ("max", "sum"):
+        done, val = net.mpe(X, upward=upward)
+        for i, x in enumerate(_rows(X)):
+            d1, v1 = net.mpe(x, upward=upward)
+            assert np.array_equal(d1[0], done[i]), (upward, i)
+            assert v1[0] == pytest.approx(val[i], rel=1e-6)
+    for upward, weighted in itertools.product(("sum", "max"), (True, False)):
+        counts = sum(net.mpe_counts(x, upward, weighted)[0] for x in _rows(X))
+        assert np.array_equal(counts, net.mpe_counts(X, upward, weighted)[0])
