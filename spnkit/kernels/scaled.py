@@ -386,14 +386,25 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                             else:
                                 _track_row(prow, j, nb, A1[0], AI[0])
                         k4 = 0
-                        if pss == 1:
-                            # the largest term, four sums at a time (bit patterns of
-                            # non-negative floats order as their values)
-                            while k4 + 4 <= K:
-                                w0 = wlin[e0 + k4 * C + j]
-                                w1 = wlin[e0 + (k4 + 1) * C + j]
-                                w2 = wlin[e0 + (k4 + 2) * C + j]
-                                w3 = wlin[e0 + (k4 + 3) * C + j]
+                        if pss == 2:
+                            # the first child whose term is the largest
+                            jj = np.int32(j)
+                            for k in range(K):
+                                w = wlin[e0 + k * C + j]
+                                for b in range(nb):
+                                    hit = np.float32(w * prow[b]).view(np.int32) == BI[k, b]
+                                    AI[k, b] = min(AI[k, b], jj if hit else NO_CHILD)
+                            j += 1
+                            continue
+                        # four sums at a time: one pass over the child row feeds 4 rows
+                        while k4 + 4 <= K:
+                            w0 = wlin[e0 + k4 * C + j]
+                            w1 = wlin[e0 + (k4 + 1) * C + j]
+                            w2 = wlin[e0 + (k4 + 2) * C + j]
+                            w3 = wlin[e0 + (k4 + 3) * C + j]
+                            if pss == 1:
+                                # the largest term (bit patterns of non-negative floats
+                                # order as their values)
                                 for b in range(nb):
                                     x = prow[b]
                                     BI[k4, b] = max(BI[k4, b], np.float32(w0 * x).view(np.int32))
@@ -403,37 +414,23 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                                         np.float32(w2 * x).view(np.int32))
                                     BI[k4 + 3, b] = max(BI[k4 + 3, b],
                                                         np.float32(w3 * x).view(np.int32))
-                                k4 += 4
-                            for k in range(k4, K):
-                                w = wlin[e0 + k * C + j]
-                                for b in range(nb):
-                                    BI[k, b] = max(BI[k, b], np.float32(w * prow[b]).view(np.int32))
-                            j += 1
-                            continue
-                        if pss == 2:
-                            # the first child whose term is the largest
-                            jj = np.int32(j)
-                            for k in range(k4, K):
-                                w = wlin[e0 + k * C + j]
-                                for b in range(nb):
-                                    hit = np.float32(w * prow[b]).view(np.int32) == BI[k, b]
-                                    AI[k, b] = min(AI[k, b], jj if hit else NO_CHILD)
-                            j += 1
-                            continue
-                        if fused:
-                            # product of two stored rows computed inside the accumulation
-                            while k4 + 4 <= K:
-                                w0 = wlin[e0 + k4 * C + j]
-                                w1 = wlin[e0 + (k4 + 1) * C + j]
-                                w2 = wlin[e0 + (k4 + 2) * C + j]
-                                w3 = wlin[e0 + (k4 + 3) * C + j]
+                            elif fused:
+                                # product of two stored rows computed inside the accumulation
                                 for b in range(nb):
                                     x = M[c0, b] * M[c1, b]
                                     A0[k4, b] += w0 * x
                                     A0[k4 + 1, b] += w1 * x
                                     A0[k4 + 2, b] += w2 * x
                                     A0[k4 + 3, b] += w3 * x
-                                k4 += 4
+                            else:
+                                for b in range(nb):
+                                    x = prow[b]
+                                    A0[k4, b] += w0 * x
+                                    A0[k4 + 1, b] += w1 * x
+                                    A0[k4 + 2, b] += w2 * x
+                                    A0[k4 + 3, b] += w3 * x
+                            k4 += 4
+                        if fused:
                             if k4 + 2 <= K:
                                 w0 = wlin[e0 + k4 * C + j]
                                 w1 = wlin[e0 + (k4 + 1) * C + j]
@@ -447,24 +444,14 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 for b in range(nb):
                                     A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
                                 k4 += 1
-                        else:
-                            # four sums at a time: one pass over the child row feeds 4 rows
-                            while k4 + 4 <= K:
-                                w0 = wlin[e0 + k4 * C + j]
-                                w1 = wlin[e0 + (k4 + 1) * C + j]
-                                w2 = wlin[e0 + (k4 + 2) * C + j]
-                                w3 = wlin[e0 + (k4 + 3) * C + j]
-                                for b in range(nb):
-                                    x = prow[b]
-                                    A0[k4, b] += w0 * x
-                                    A0[k4 + 1, b] += w1 * x
-                                    A0[k4 + 2, b] += w2 * x
-                                    A0[k4 + 3, b] += w3 * x
-                                k4 += 4
                         for k in range(k4, K):
                             w = wlin[e0 + k * C + j]
-                            for b in range(nb):
-                                A0[k, b] += w * prow[b]
+                            if pss == 1:
+                                for b in range(nb):
+                                    BI[k, b] = max(BI[k, b], np.float32(w * prow[b]).view(np.int32))
+                            else:
+                                for b in range(nb):
+                                    A0[k, b] += w * prow[b]
                         j += 1
                 for k in range(K):
                     n = bn0 + k
