@@ -1,144 +1,33 @@
-"""Model files: one ``.spn`` zip archive holding ``model.json`` and ``arrays.npz``.
+"""Save and load networks as model files (the format: :mod:`spnkit.modelfile`).
 
-Layout (format version 1):
-
-``model.json`` (UTF-8 JSON)::
-
-    {
-      "format": "spnkit-model",          # marker: anything else is a foreign file
-      "format_version": 1,               # newer versions are refused with a clear error
-      "spnkit_version": "0.1.0",
-      "num_nodes": N, "num_edges": E, "num_vars": V,
-      "node_names": [null | str, ...],   # per node, compiled order
-      "leaf_types": [{"kind": "gaussian", "params": ["mean", "std"]}, ...],
-      "metadata": {...}                   # user data (JSON values), e.g. class names
-    }
-
-``arrays.npz`` (numpy, loaded with ``allow_pickle=False``): ``kind`` (int8, N: 0
-indicator, 1 other leaf, 2 sum, 3 product), ``child_ptr`` (N+1), ``child_idx`` (E),
-``sum_weights`` (one per sum edge), ``leaf_var``, ``leaf_state``,
-``indicator_states`` (N, -1 = unspecified) and per leaf type ``leaf.<kind>.nodes``
-and ``leaf.<kind>.<param>`` (the leaf type's packed parameters).
-
-Nodes are stored in the compiled (topological) order, so loading reproduces the
-same layout, the same ``net.weights`` order and the same node indices. Loading
-rebuilds the IR and validates it, so a file can never produce an invalid network.
-Writes are atomic (temporary file in the same directory, then ``os.replace``).
+Loading checks and validates the stored arrays themselves and lays them out with the
+builder :func:`spnkit.compile` uses (``CompiledSPN.from_arrays``, no IR nodes), so a
+file can never produce an invalid network. This module imports :mod:`spnkit.compiled`;
+nothing there imports it.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io as _io
-import json
 import os
-import stat
-import tempfile
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import InvalidStructureError, ModelFileError, OutputPathError
-from .structure.nodes import Bernoulli, Categorical, Gaussian, Indicator, Node, Product, Sum
+from .compiled import CompiledSPN
+from .compiled import compile as _compile
+from .modelfile import (
+    FORMAT,
+    FORMAT_VERSION,
+    atomic_open,
+    check_output_dir,
+    check_output_path,
+    read_model,
+)
+from .structure.nodes import Node
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "atomic_open", "check_output_dir", "check_output_path", "load",
-           "save"]
-
-FORMAT = "spnkit-model"
-FORMAT_VERSION = 1
-_BUILTIN_LEAVES: dict[str, type] = {
-    c.kind: c for c in (Indicator, Categorical, Bernoulli, Gaussian)
-}
-
-
-def _make_dir(directory: Path, path: Path, what: str, created: str, unwritable: str) -> None:
-    """Create ``directory`` (and its parents) for the output ``path``, or raise
-    :class:`~spnkit.errors.OutputPathError` naming ``path`` when an ancestor is a file,
-    it cannot be created (``created`` names it in the message) or is not writable."""
-    for anc in [directory, *directory.parents]:
-        if anc.exists():
-            if not anc.is_dir():
-                raise OutputPathError(f"{what} {path}: {anc} is a file, not a directory")
-            break
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputPathError(f"{what} {path}: cannot create {created} "
-                              f"({exc.strerror or exc})") from None
-    if not os.access(directory, os.W_OK | os.X_OK):
-        raise OutputPathError(f"{what} {path}: {unwritable}")
-
-
-def check_output_path(path: str | os.PathLike, what: str = "output") -> Path:
-    """Check that ``path`` can be written (before any long work) and create its parents.
-
-    Raises :class:`~spnkit.errors.OutputPathError` naming the path when an ancestor is
-    a file, the target is a directory, or the directory is not writable. Every writer
-    (``atomic_open``) and every CLI output goes through this, so parents are created
-    the same way everywhere.
-    """
-    path = Path(path)
-    if path.is_dir():
-        raise OutputPathError(f"{what} {path}: is a directory; expected a file path")
-    parent = path.parent
-    _make_dir(parent, path, what, f"directory {parent}", f"directory {parent} is not writable")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise OutputPathError(f"{what} {path}: the file exists and is not writable")
-    return path
-
-
-def check_output_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
-    """Like :func:`check_output_path` for a directory: create it (and its parents)."""
-    path = Path(path)
-    _make_dir(path, path, what, "it", "not writable")
-    return path
-
-
-def _umask() -> int:
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    old = os.umask(0o022)  # no /proc: read it the portable way
-    os.umask(old)
-    return old
-
-
-@contextlib.contextmanager
-def atomic_open(path: str | os.PathLike, mode: str = "wb"):
-    """Open ``path`` for writing atomically: a temporary file in the same directory,
-    fsynced and moved over ``path`` with ``os.replace`` only if the block succeeds.
-
-    Parents are created (:func:`check_output_path`); a new file gets the usual mode
-    (``0o666`` minus the umask), an overwritten file keeps its mode.
-    """
-    path = check_output_path(path)
-    try:
-        keep = stat.S_IMODE(path.stat().st_mode)
-    except FileNotFoundError:
-        keep = 0o666 & ~_umask()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, mode) as fh:
-            yield fh
-            fh.flush()
-            os.fchmod(fh.fileno(), keep)
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    with atomic_open(path, "wb") as fh:
-        fh.write(data)
+__all__ = ["FORMAT", "FORMAT_VERSION", "atomic_open", "check_output_dir", "check_output_path",
+           "from_arrays", "load", "save"]
 
 
 def save(net: Any, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
@@ -146,307 +35,29 @@ def save(net: Any, path: str | os.PathLike, metadata: dict[str, Any] | None = No
 
     ``metadata`` (JSON-serialisable) is merged over ``net.metadata`` and stored.
     """
-    from . import __version__
-    from .compiled import CompiledSPN, compile
-
     if isinstance(net, Node):
-        net = compile(net)
+        net = _compile(net)
     if not isinstance(net, CompiledSPN):
         raise TypeError(f"save: expected a CompiledSPN or a Node, got {type(net).__name__}")
-    meta = dict(net.metadata)
-    if metadata:
-        meta.update(metadata)
-    try:
-        meta_json = json.loads(json.dumps(meta))
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"metadata: expected JSON-serialisable values ({exc})") from None
-    arrays, info = net.to_arrays()
-    doc = {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "spnkit_version": __version__,
-        **info,
-        "num_params": int(net.num_params),
-        "metadata": meta_json,
-    }
-    npz = _io.BytesIO()
-    np.savez(npz, **arrays)
-    buf = _io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("model.json", json.dumps(doc, indent=1))
-        zf.writestr("arrays.npz", npz.getvalue())
-    _atomic_write_bytes(Path(path), buf.getvalue())
+    net.save(path, metadata=metadata)
 
 
-def _leaf_class(kind: str, extra: dict[str, type] | None) -> type:
-    if extra and kind in extra:
-        return extra[kind]
-    if kind in _BUILTIN_LEAVES:
-        return _BUILTIN_LEAVES[kind]
-    try:  # leaf types registered by plugins
-        from .plugins import get_registry
-
-        for entry in get_registry().leaf_kinds.values():
-            cls = entry.leaf_class
-            if getattr(cls, "kind", None) == kind:
-                return cls
-    except Exception:  # noqa: BLE001, S110 - plugin system broken: report the kind below
-        pass
-    raise ModelFileError(
-        f"model file uses leaf type {kind!r}, which is not built in nor registered by a "
-        "plugin (install the plugin, or pass leaf_types={kind: LeafClass} to load)"
-    )
-
-
-#: bytes of model.json allowed per declared node (names, leaf types), plus a fixed slack
-_JSON_BYTES_PER_NODE = 512
-_SLACK = 1 << 20
-
-
-def _declared(doc: dict[str, Any], path: Path) -> tuple[int, int, int, int | None]:
-    """The sizes model.json declares, each checked against the size limits."""
-    from .limits import get_limits, refuse
-
-    lim = get_limits()
-    out = []
-    for key, limit in (("num_nodes", "max_nodes"), ("num_edges", "max_edges"),
-                       ("num_vars", "max_variables"), ("num_params", "max_params")):
-        v = doc.get(key)
-        if v is None and key == "num_params":  # files written before num_params was stored
-            out.append(None)
-            continue
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise ModelFileError(f"{path}: corrupt model file ({key} {v!r}; expected an "
-                                 "integer >= 0)")
-        if v > getattr(lim, limit):
-            raise ModelFileError(f"{path}: " + refuse(f"the file declares {{n}} "
-                                                      f"{key[4:]}", v, limit))
-        out.append(v)
-    return out[0], out[1], out[2], out[3]
-
-
-def _array_cap(n_nodes: int, n_edges: int, n_params: int | None) -> int:
-    """Most bytes the arrays of a network of this declared size can take (npz included)."""
-    params = n_params if n_params is not None else 64 * n_nodes
-    return 8 * (8 * n_nodes + 2 * n_edges + params) + _SLACK
-
-
-def _read_member(zf: zipfile.ZipFile, name: str, cap: int, path: Path, why: str) -> bytes:
-    info = zf.getinfo(name)
-    if info.file_size > cap:
-        raise ModelFileError(
-            f"{path}: corrupt or malicious model file ({name} would decompress to "
-            f"{info.file_size:,} bytes; {why} allow at most {cap:,})")
-    try:
-        return zf.read(name)
-    except Exception as exc:  # noqa: BLE001 - zlib.error, BadZipFile, CRC, EOF: all corrupt
-        raise ModelFileError(f"{path}: corrupt model file ({name}: {type(exc).__name__}: "
-                             f"{exc})") from None
-
-
-def _open_zip(data: Any, path: Path, what: str) -> zipfile.ZipFile:
-    try:
-        return zipfile.ZipFile(data)
-    except Exception:  # noqa: BLE001 - BadZipFile, NotImplementedError (bad version), EOF...
-        raise ModelFileError(
-            f"{path}: not a spnkit model file (expected {what}; the file is corrupt, "
-            "truncated or of another format)"
-        ) from None
-
-
-def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    from .limits import get_limits
-
-    if not path.exists():
-        raise FileNotFoundError(f"model file not found: {path}")
-    if path.is_dir():
-        raise ModelFileError(f"{path}: is a directory, not a spnkit model file")
-    zf = _open_zip(path, path, "a zip archive with model.json and arrays.npz")
-    with zf:
-        names = set(zf.namelist())
-        if "model.json" not in names or "arrays.npz" not in names:
-            raise ModelFileError(
-                f"{path}: not a spnkit model file (missing model.json or arrays.npz; "
-                f"found {sorted(names)[:5]})"
-            )
-        json_cap = _JSON_BYTES_PER_NODE * get_limits().max_nodes + _SLACK
-        text = _read_member(zf, "model.json", json_cap, path, "the node limit (max_nodes) "
-                            "and the bytes per node name")
-        try:
-            doc = json.loads(text.decode("utf-8"))
-        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
-            raise ModelFileError(f"{path}: corrupt model file (model.json: {exc})") from None
-        _check_doc(doc, path)
-        n, e, _v, p = _declared(doc, path)
-        cap = _array_cap(n, e, p)
-        why = f"the declared {n:,} nodes and {e:,} edges"
-        raw = _read_member(zf, "arrays.npz", cap, path, why)
-    inner = _open_zip(_io.BytesIO(raw), path, "arrays.npz to be an npz archive")
-    with inner:
-        total = sum(i.file_size for i in inner.infolist())
-        if total > cap:
-            raise ModelFileError(
-                f"{path}: corrupt or malicious model file (the arrays would decompress to "
-                f"{total:,} bytes; {why} allow at most {cap:,})")
-    try:
-        with np.load(_io.BytesIO(raw), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except Exception as exc:  # noqa: BLE001 - any numpy failure means a corrupt file
-        raise ModelFileError(f"{path}: corrupt array data in model file ({exc})") from None
-    return doc, arrays
-
-
-def _check_doc(doc: Any, path: Path) -> None:
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ModelFileError(f"{path}: not a spnkit model file (no \"format\": \"{FORMAT}\")")
-    ver = doc.get("format_version")
-    if isinstance(ver, bool) or not isinstance(ver, int):
-        raise ModelFileError(f"{path}: corrupt model file (format_version {ver!r})")
-    if ver > FORMAT_VERSION:
-        raise ModelFileError(
-            f"{path}: written by a newer spnkit (format version {ver}, this version reads "
-            f"up to {FORMAT_VERSION}); upgrade spnkit to load it"
-        )
-    meta = doc.get("metadata", {})
-    if meta is not None and not isinstance(meta, dict):
-        raise ModelFileError(f"{path}: corrupt model file (metadata: expected a JSON object, "
-                             f"got {type(meta).__name__})")
-    lts = doc.get("leaf_types", [])
-    if not isinstance(lts, list) or not all(
-            isinstance(lt, dict) and isinstance(lt.get("kind"), str)
-            and isinstance(lt.get("params"), list)
-            and all(isinstance(q, str) for q in lt["params"]) for lt in lts):
-        raise ModelFileError(f"{path}: corrupt model file (leaf_types: expected a list of "
-                             '{"kind": str, "params": [str, ...]} objects)')
-
-
-def _need(arrays: dict[str, np.ndarray], key: str, path: Path) -> np.ndarray:
-    if key not in arrays:
-        raise ModelFileError(f"{path}: corrupt model file (array {key!r} missing)")
-    return arrays[key]
-
-
-def load(path: str | os.PathLike, leaf_types: dict[str, type] | None = None) -> Any:
+def load(path: str | os.PathLike, leaf_types: dict[str, type] | None = None) -> CompiledSPN:
     """Load a model written by :func:`save`; returns a ``CompiledSPN``.
 
     Corrupt, truncated, foreign or newer-version files raise
     :class:`~spnkit.errors.ModelFileError`.
     """
-    from .compiled import CompiledSPN
-    from .structure.validity import validate
-
     path = Path(path)
-    doc, arrays = _read(path)
-    return from_arrays(arrays, doc, leaf_types, source=path)
+    doc, arrays = read_model(path)
+    return CompiledSPN.from_arrays(arrays, doc, leaf_types, source=path)
 
 
 def from_arrays(arrays: dict[str, np.ndarray], doc: dict[str, Any],
-                leaf_types: dict[str, type] | None = None, source: Any = "arrays") -> Any:
-    """A ``CompiledSPN`` from the output of ``CompiledSPN.to_arrays`` (checked).
-
-    ``doc`` holds at least ``node_names`` and ``leaf_types`` (and ``metadata``);
-    inconsistent input raises :class:`~spnkit.errors.ModelFileError` naming
-    ``source``.
-    """
-    from .compiled import CompiledSPN
-    from .structure.validity import validate
-
-    path = source
-    try:
-        kind = _need(arrays, "kind", path).astype(np.int64)
-        ptr = _need(arrays, "child_ptr", path).astype(np.int64)
-        ch = _need(arrays, "child_idx", path).astype(np.int64)
-        w = _need(arrays, "sum_weights", path).astype(np.float64)
-        leaf_var = _need(arrays, "leaf_var", path).astype(np.int64)
-        leaf_state = _need(arrays, "leaf_state", path).astype(np.int64)
-        ind_states = _need(arrays, "indicator_states", path).astype(np.int64)
-        names = doc.get("node_names")
-        N = kind.shape[0]
-        if (
-            not isinstance(names, list)
-            or len(names) != N
-            or ptr.shape != (N + 1,)
-            or ptr[0] != 0
-            or np.any(np.diff(ptr) < 0)
-            or ptr[-1] != ch.shape[0]
-            or leaf_var.shape != (N,)
-            or leaf_state.shape != (N,)
-            or ind_states.shape != (N,)
-            or N == 0
-        ):
-            raise ModelFileError(f"{path}: corrupt model file (inconsistent array shapes)")
-        n_decl, e_decl, v_decl, _p = _declared(doc, path)
-        if (N, ch.shape[0]) != (n_decl, e_decl):
-            raise ModelFileError(
-                f"{path}: corrupt model file (arrays hold {N} nodes and {ch.shape[0]} edges; "
-                f"model.json declares {n_decl} and {e_decl})")
-        is_leaf = (kind == 0) | (kind == 1)
-        if np.any(leaf_var[is_leaf] < 0) or np.any(leaf_var[is_leaf] >= v_decl):
-            bad = int(leaf_var[is_leaf][(leaf_var[is_leaf] < 0) | (leaf_var[is_leaf] >= v_decl)][0])
-            raise ModelFileError(
-                f"{path}: corrupt model file (a leaf uses variable {bad}; the file declares "
-                f"{v_decl} variables, indices 0..{v_decl - 1})")
-        owner = np.repeat(np.arange(N), np.diff(ptr))
-        if ch.size and (np.any(ch < 0) or np.any(ch >= owner)):
-            raise ModelFileError(
-                f"{path}: corrupt model file (children must precede their parents)"
-            )
-        n_sum_edges = int(np.diff(ptr)[kind == 2].sum())
-        if w.shape != (n_sum_edges,):
-            raise ModelFileError(
-                f"{path}: corrupt model file ({w.size} weights for {n_sum_edges} sum edges)"
-            )
-        generic: dict[int, tuple[type, dict[str, np.ndarray], int]] = {}
-        for lt in doc.get("leaf_types", []):
-            k = lt["kind"]
-            cls = _leaf_class(k, leaf_types)
-            nodes = _need(arrays, f"leaf.{k}.nodes", path).astype(np.int64)
-            params = {p: _need(arrays, f"leaf.{k}.{p}", path) for p in lt["params"]}
-            for j, n in enumerate(nodes):
-                generic[int(n)] = (cls, params, j)
-        built: list[Node] = []
-        wpos = 0
-        for n in range(N):
-            k = int(kind[n])
-            name = names[n]
-            if k == 0:
-                st = int(ind_states[n])
-                built.append(Indicator(int(leaf_var[n]), int(leaf_state[n]),
-                                       None if st < 0 else st, name=name))
-            elif k == 1:
-                if n not in generic:
-                    raise ModelFileError(f"{path}: corrupt model file (leaf {n} has no type)")
-                cls, params, j = generic[n]
-                built.append(cls.unpack(params, j, int(leaf_var[n]), name))
-            elif k in (2, 3):
-                kids = [built[c] for c in ch[ptr[n]:ptr[n + 1]]]
-                if k == 2:
-                    d = len(kids)
-                    built.append(Sum(kids, w[wpos:wpos + d], name=name))
-                    wpos += d
-                else:
-                    built.append(Product(kids, name=name))
-            else:
-                raise ModelFileError(f"{path}: corrupt model file (node kind {k})")
-        reach = [False] * N
-        reach[N - 1] = True
-        ptr_l, ch_l = ptr.tolist(), ch.tolist()
-        for n in range(N - 1, -1, -1):
-            if reach[n]:
-                for c in ch_l[ptr_l[n]:ptr_l[n + 1]]:
-                    reach[c] = True
-        if not all(reach):
-            raise ModelFileError(
-                f"{path}: corrupt model file ({N - sum(reach)} nodes unreachable from the root)"
-            )
-        # children precede parents and all nodes are reachable: a topological order
-        report = validate(built[-1], _order=built)
-    except ModelFileError:
-        raise
-    except InvalidStructureError as exc:
-        raise ModelFileError(f"{path}: model file holds an invalid network: {exc}") from None
-    except Exception as exc:  # noqa: BLE001 - a leaf type's unpack, numpy casts, ...
-        raise ModelFileError(f"{path}: corrupt model file ({type(exc).__name__}: {exc})") from None
-    net = CompiledSPN.from_order(built, report)
-    net.metadata = dict(doc.get("metadata") or {})
-    return net
+                leaf_types: dict[str, type] | None = None,
+                source: Any = "arrays") -> CompiledSPN:
+    """A ``CompiledSPN`` from the output of ``CompiledSPN.to_arrays`` (checked; see
+    ``CompiledSPN.from_arrays``). ``doc`` holds at least ``node_names`` and
+    ``leaf_types`` (and ``metadata``); inconsistent input raises
+    :class:`~spnkit.errors.ModelFileError` naming ``source``."""
+    return CompiledSPN.from_arrays(arrays, doc, leaf_types, source=source)

@@ -1,10 +1,10 @@
 """The public, immutable layout of a compiled network (``CompiledSPN.layout``).
 
-Every array is built once at compile time and is read-only; the kernels of
-:mod:`spnkit.kernels` and of :mod:`spnkit.learn` take their arguments from here
-(never from private attributes of ``CompiledSPN``). Parameters (weights, leaf
-tables) are not part of the layout: they live on the network and are replaced,
-never written in place (copy-on-write).
+Every array is built once at compile time (by :mod:`spnkit.build`) and is
+read-only; the kernels of :mod:`spnkit.kernels` and of :mod:`spnkit.learn` take their
+arguments from here (never from private attributes of ``CompiledSPN``). Parameters
+(weights, leaf tables) are not part of the layout: they are a
+:class:`spnkit.params.Parameters`, replaced, never written in place (copy-on-write).
 
 Nodes are in compiled order (children before parents, root last), grouped into
 scale groups (see :mod:`spnkit.kernels.scaled`).
@@ -63,6 +63,13 @@ class Layout:
     num_rows: int
     #: the one-row pass's block plans (see :func:`row_plan`)
     row_plan: np.ndarray
+    #: variables: count, kind per variable (0 unused, 1 categorical, 2 real) and
+    #: number of states (-1 for real or unused variables)
+    num_vars: int
+    var_kinds: np.ndarray
+    num_states: np.ndarray
+    #: longest path from the root to a leaf (edges)
+    depth: int
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -23,10 +23,14 @@ WEIGHT_TOLERANCE = 1e-6
 
 
 def _fmt_scope(mask: int, limit: int = 12) -> str:
-    vs = sorted(mask_to_scope(mask))
-    if len(vs) > limit:
-        return "{" + ", ".join(map(str, vs[:limit])) + f", ... ({len(vs)} variables)}}"
-    return "{" + ", ".join(map(str, vs)) + "}"
+    return fmt_vars(sorted(mask_to_scope(mask)), limit)
+
+
+def fmt_vars(vs, limit: int = 12) -> str:
+    """A sorted sequence of variables as ``{0, 1, ...}`` (the first ``limit`` shown)."""
+    n = len(vs)
+    head = ", ".join(str(int(v)) for v in vs[:limit])
+    return "{" + head + (f", ... ({n} variables)}}" if n > limit else "}")
 
 
 @dataclass(frozen=True)

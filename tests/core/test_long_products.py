@@ -14,6 +14,7 @@ import pytest
 from scipy.special import logsumexp
 
 import spnkit as sk
+from spnkit import queries
 from spnkit.kernels.scaled import LONG_PRODUCT
 from spnkit.testing import naive_edge_posteriors, naive_log_likelihood
 
@@ -28,27 +29,28 @@ def no_redo(monkeypatch):
     log-space path (other networks, e.g. references, are not watched)."""
     watched: set[int] = set()
 
+    # the query code (spnkit.queries) takes the network's layout first
     def refuse(name, orig):
-        def f(self, Xc, *a, **k):
-            assert id(self) not in watched, \
+        def f(L, p, ws, Xc, *a, **k):
+            assert id(L) not in watched, \
                 f"{name}: {Xc.shape[0]} rows redone on the log-space path"
-            return orig(self, Xc, *a, **k)
+            return orig(L, p, ws, Xc, *a, **k)
         return f
 
-    for name in ("_log_root", "_log_nodes", "_log_backward_call"):
-        monkeypatch.setattr(sk.CompiledSPN, name, refuse(name, getattr(sk.CompiledSPN, name)))
-    mpe_call = sk.CompiledSPN._mpe_call
+    for name in ("log_root", "log_nodes", "_log_backward_call"):
+        monkeypatch.setattr(queries, name, refuse(name, getattr(queries, name)))
+    mpe_call = queries._mpe_call
 
-    def mpe(self, Xc, *a):
+    def mpe(L, p, ws, Xc, *a):
         # (the last argument is the path: 0 scaled, 1 the log-space redo)
-        assert a[-1] == 0 or id(self) not in watched, \
+        assert a[-1] == 0 or id(L) not in watched, \
             f"_mpe_call: {Xc.shape[0]} rows redone on the log-space path"
-        return mpe_call(self, Xc, *a)
+        return mpe_call(L, p, ws, Xc, *a)
 
-    monkeypatch.setattr(sk.CompiledSPN, "_mpe_call", mpe)
+    monkeypatch.setattr(queries, "_mpe_call", mpe)
 
     def watch(net):
-        watched.add(id(net))
+        watched.add(id(net.layout))
         return net
 
     return watch

@@ -91,7 +91,7 @@ def test_sum_upward_max_downward_matches_naive_walk(seed):
 
 
 def _edge_slot(net, node_name, i):
-    s = int(net._sum_pos[net.index_of(node_name)])
+    s = int(net.layout.sum_pos[net.index_of(node_name)])
     return int(net.sum_edge_ptr[s]) + i
 
 

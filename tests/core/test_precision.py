@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given
 
 import spnkit as sk
+from spnkit.queries import threads_and_chunk
 from spnkit.testing import naive_log_likelihood, random_evidence, random_spn
 
 from .conftest import rng_of, seeds
@@ -83,7 +84,6 @@ def test_fully_missing_row_is_log_one(seed):
 
 
 def test_dtype_is_checked():
-    net = sk.compile(sk.Sum([sk.Indicator(0, 0, 2), sk.Indicator(0, 1, 2)], [0.5, 0.5]))
     with pytest.raises(ValueError, match="dtype: expected one of"):
         net.log_likelihood(np.zeros((1, 1)), dtype="float16")
 
@@ -143,9 +143,8 @@ def test_row_chunks_split_evenly_between_threads(monkeypatch, threads, cap):
     from spnkit import _numba_config
 
     monkeypatch.setattr(_numba_config, "num_threads", lambda: threads)
-    net = sk.compile(sk.Sum([sk.Indicator(0, 0, 2), sk.Indicator(0, 1, 2)], [0.5, 0.5]))
     for n in range(2, 700):
-        T, B = net._threads_and_chunk(n, cap)
+        T, B = threads_and_chunk(n, cap)
         sizes = [min(B, n - lo) for lo in range(0, n, B)]
         assert T == threads and B <= cap, (n, B)
         for deal in (lambda t: sizes[t::T], lambda t: sizes[t * len(sizes) // T:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import spnkit as sk
-import spnkit.compiled as compiled
+from spnkit import queries
 from spnkit.learn import e_step
 from spnkit.testing import random_evidence, random_spn
 
@@ -35,7 +35,7 @@ def net_and_data():
 def test_split_calls_equal_one_call(net_and_data, monkeypatch, name):
     net, X = net_and_data
     whole = QUERIES[name](net, X)
-    monkeypatch.setattr(compiled, "ROWS_PER_CALL", 7)
+    monkeypatch.setattr(queries, "ROWS_PER_CALL", 7)
     split = QUERIES[name](net, X)
     if name.endswith("counts") or name.endswith("e_step"):
         # sums over rows: the order of additions differs

@@ -143,7 +143,7 @@ def test_expected_counts_match_brute_force_posteriors(seed):
     ref = np.zeros_like(counts)
     for x in X:
         for (node, i), p in naive_edge_posteriors(root, x).items():
-            s = int(net._sum_pos[net.index_of(node.name)])
+            s = int(net.layout.sum_pos[net.index_of(node.name)])
             ref[net.sum_edge_ptr[s] + i] += p
     np.testing.assert_allclose(counts, ref, rtol=1e-6, atol=1e-9)
     # the float32 path's bound is 1e-6 relative on each P(x), i.e. 1e-6 absolute on each

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import spnkit as sk
+from spnkit import queries
 from spnkit.learn import e_step
 from spnkit.testing import naive_edge_posteriors, naive_marginal, random_evidence, random_spn
 
@@ -20,10 +21,10 @@ LEAVES = ("indicator", "categorical", "bernoulli", "gaussian")
 def no_fallback(monkeypatch):
     """Fail if any row is redone on the log-space backward pass."""
 
-    def refuse(self, Xc, *a):
+    def refuse(L, p, ws, Xc, *a):
         raise AssertionError(f"{Xc.shape[0]} rows fell back to the log-space pass")
 
-    monkeypatch.setattr(sk.CompiledSPN, "_log_backward_call", refuse)
+    monkeypatch.setattr(queries, "_log_backward_call", refuse)
 
 
 def _brute_counts(root, net, X):
