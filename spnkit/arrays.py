@@ -93,15 +93,24 @@ def flat_from_arrays(arrays: dict[str, np.ndarray], doc: dict[str, Any],
         raise ModelFileError(f"{path}: model file holds an invalid network: {exc}") from None
     except Exception as exc:  # noqa: BLE001 - a leaf type's unpack, numpy casts, ...
         raise ModelFileError(f"{path}: corrupt model file ({type(exc).__name__}: {exc})") from None
-    # the weights sum to 1 within the tolerance: normalised as compile does (w / w.sum()
-    # per sum, numpy's pairwise sum: a vectorised segment sum rounds differently)
-    deg = np.diff(flat.child_ptr)[flat.kind == 2]
-    w = flat.sum_weights.copy()
-    ends = np.cumsum(deg).tolist()
-    for a, b in zip([0] + ends[:-1], ends):
-        w[a:b] /= w[a:b].sum()
-    flat.sum_weights = w
+    flat.sum_weights = _normalised(flat.sum_weights, np.diff(flat.child_ptr)[flat.kind == 2])
     return flat, report
+
+
+def _normalised(w: np.ndarray, deg: np.ndarray) -> np.ndarray:
+    """``w / w.sum()`` per sum (the weights sum to 1 within the tolerance), rounded as
+    compile rounds it (numpy's ``sum`` and ``add.reduceat`` round alike only for at
+    most 2 weights: longer segments are divided one by one)."""
+    out = w.copy()
+    if not deg.size:
+        return out
+    start = np.cumsum(deg) - deg
+    short = deg <= 2
+    totals = np.add.reduceat(w, start)
+    out /= np.repeat(np.where(short, totals, 1.0), deg)
+    for a, d in zip(start[~short].tolist(), deg[~short].tolist()):
+        out[a:a + d] /= w[a:a + d].sum()
+    return out
 
 
 def _read_arrays(arrays, doc, leaf_types, path) -> tuple[FlatNet, dict[int, Leaf]]:
@@ -205,7 +214,14 @@ def _leaf_tables(arrays, doc, leaf_types, kind, leaf_var, names, path):
 
 
 def _check_reachable(ptr: np.ndarray, ch: np.ndarray, path: Any) -> None:
+    """Every node is reachable from the root (the last node). Children precede their
+    parents, so that is every other node having a parent (following parents climbs to
+    the only node without one); the count of the message needs the walk."""
     N = ptr.shape[0] - 1
+    has_parent = np.zeros(N, dtype=bool)
+    has_parent[ch] = True
+    if has_parent[:-1].all():
+        return
     reach = [False] * N
     reach[N - 1] = True
     ptr_l, ch_l = ptr.tolist(), ch.tolist()
@@ -213,7 +229,6 @@ def _check_reachable(ptr: np.ndarray, ch: np.ndarray, path: Any) -> None:
         if reach[n]:
             for c in ch_l[ptr_l[n]:ptr_l[n + 1]]:
                 reach[c] = True
-    if not all(reach):
-        raise ModelFileError(
-            f"{path}: corrupt model file ({N - sum(reach)} nodes unreachable from the root)"
-        )
+    raise ModelFileError(
+        f"{path}: corrupt model file ({N - sum(reach)} nodes unreachable from the root)"
+    )

@@ -21,7 +21,7 @@ import numpy as np
 from .kernels.scaled import GROUP_PRODUCT, GROUP_TRACKED, LONG_PRODUCT
 from .layout import Layout, row_plan
 from .params import LeafTable, Parameters
-from .structure.nodes import Indicator, Leaf, Node, Sum
+from .structure.nodes import Indicator, Leaf, Node, Product, Sum
 
 __all__ = [
     "KIND_INDICATOR",
@@ -321,3 +321,33 @@ def _variables(flat: FlatNet, tables: list[LeafTable]) -> tuple[int, np.ndarray,
         num_states[v] = k
     return nv, var_kinds, num_states
 
+
+
+def ir_from(layout: Layout, params: Parameters, names: list[str | None]) -> Node:
+    """The structure IR of a laid-out network (``CompiledSPN.to_ir``)."""
+    L, p = layout, params
+    N = L.num_nodes
+    built: list[Node | None] = [None] * N
+    leaf_of: dict[int, tuple[LeafTable, int]] = {}
+    for tb in p.tables:
+        for j, n in enumerate(tb.nodes.tolist()):
+            leaf_of[n] = (tb, j)
+    ptr, ch = L.child_ptr, L.child_idx
+    for n in range(N):
+        k = L.kind[n]
+        if k == KIND_INDICATOR:
+            st = int(L.indicator_states[n])
+            built[n] = Indicator(int(L.leaf_var[n]), int(L.leaf_state[n]),
+                                 None if st < 0 else st, name=names[n])
+        elif k == KIND_LEAF:
+            tb, j = leaf_of[n]
+            built[n] = tb.cls.unpack(tb.params, j, int(L.leaf_var[n]), names[n])
+        else:
+            kids = [built[c] for c in ch[ptr[n]:ptr[n + 1]]]
+            if k == KIND_SUM:
+                i = L.sum_pos[n]
+                w = p.weights[L.sum_edge_ptr[i]:L.sum_edge_ptr[i + 1]]
+                built[n] = Sum(kids, w, name=names[n])
+            else:
+                built[n] = Product(kids, name=names[n])
+    return built[N - 1]

@@ -65,23 +65,22 @@ import numpy as np
 from . import queries as Q
 from .arrays import flat_from_arrays
 from .build import (
-    KIND_INDICATOR,
     KIND_LEAF,
     KIND_PRODUCT,
-    KIND_SUM,
     VAR_CATEGORICAL,
     VAR_REAL,
     VAR_UNUSED,
     build,
     flat_from_order,
+    ir_from,
 )
 from .checked import CheckedData, check_rows
 from .errors import ModelFileError
 from .layout import Layout
 from .modelfile import write_model
-from .params import LeafTable, Parameters
+from .params import Parameters, checked_weights
 from .queries import LOG_CHUNK, ROWS_PER_CALL, SCALED_CHUNK, UPWARD_CHUNK  # noqa: F401
-from .structure.nodes import Indicator, Node, Product, Sum, topological_order
+from .structure.nodes import Node, topological_order
 from .structure.validity import ValidityReport, validate
 from .workspace import WorkSizes, Workspace
 
@@ -269,32 +268,7 @@ class CompiledSPN:
         running meanwhile answers with the old or the new weights, never a mix.
         """
         p = self.params
-        w = np.asarray(w, dtype=np.float64)
-        if w.shape != p.weights.shape:
-            raise ValueError(
-                f"set_weights: expected {p.weights.size} weights (one per sum edge), "
-                f"got shape {w.shape}"
-            )
-        if not np.all(np.isfinite(w)) or np.any(w < 0):
-            bad = int(np.flatnonzero(~np.isfinite(w) | (w < 0))[0])
-            raise ValueError(
-                f"set_weights: weights must be finite and non-negative, weight {bad} is {w[bad]}"
-            )
-        sptr = self.layout.sum_edge_ptr
-        totals = np.add.reduceat(w, sptr[:-1]) if w.size else np.zeros(0)
-        if np.any(totals <= 0):
-            i = int(np.flatnonzero(totals <= 0)[0])
-            raise ValueError(
-                f"set_weights: sum node {int(self.layout.sum_nodes[i])} has weights summing to 0"
-            )
-        if not normalize:
-            if np.any(np.abs(totals - 1.0) > 1e-6):
-                i = int(np.flatnonzero(np.abs(totals - 1.0) > 1e-6)[0])
-                raise ValueError(f"set_weights(normalize=False): sum node "
-                                 f"{int(self.layout.sum_nodes[i])} has weights summing to "
-                                 f"{totals[i]:.9g}, expected 1")
-        else:
-            w = w / np.repeat(totals, np.diff(sptr))
+        w = checked_weights(self.layout, w, normalize)
         self.params = p.with_weights(self.layout, w)
 
     def set_leaf_params(self, kind: str, params: dict[str, np.ndarray]) -> None:
@@ -319,33 +293,7 @@ class CompiledSPN:
     # ------------------------------------------------------------------ conversions
     def to_ir(self) -> Node:
         """Rebuild the structure IR with the current weights and leaf parameters."""
-        L, p = self.layout, self.params
-        N = L.num_nodes
-        built: list[Node | None] = [None] * N
-        leaf_of: dict[int, tuple[LeafTable, int]] = {}
-        for tb in p.tables:
-            for j, n in enumerate(tb.nodes.tolist()):
-                leaf_of[n] = (tb, j)
-        ptr, ch = L.child_ptr, L.child_idx
-        for n in range(N):
-            k = L.kind[n]
-            name = self.node_names[n]
-            if k == KIND_INDICATOR:
-                st = int(L.indicator_states[n])
-                built[n] = Indicator(int(L.leaf_var[n]), int(L.leaf_state[n]),
-                                     None if st < 0 else st, name=name)
-            elif k == KIND_LEAF:
-                tb, j = leaf_of[n]
-                built[n] = tb.cls.unpack(tb.params, j, int(L.leaf_var[n]), name)
-            else:
-                kids = [built[c] for c in ch[ptr[n]:ptr[n + 1]]]
-                if k == KIND_SUM:
-                    i = L.sum_pos[n]
-                    w = p.weights[L.sum_edge_ptr[i]:L.sum_edge_ptr[i + 1]]
-                    built[n] = Sum(kids, w, name=name)
-                else:
-                    built[n] = Product(kids, name=name)
-        return built[N - 1]
+        return ir_from(self.layout, self.params, self.node_names)
 
     def to_arrays(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """The network as numeric arrays and a JSON-able description (no pickle).

@@ -77,6 +77,11 @@ class Layout:
             if isinstance(v, np.ndarray):
                 v.setflags(write=False)
 
+    def __setstate__(self, state: dict) -> None:
+        # (pickle does not keep the read-only flag; the kernels are typed on it)
+        self.__dict__.update(state)
+        self.__post_init__()
+
     @property
     def num_nodes(self) -> int:
         return int(self.kind.shape[0])

@@ -20,7 +20,7 @@ import numpy as np
 from .kernels.scaled import weight_sums
 from .layout import Layout
 
-__all__ = ["LeafTable", "Parameters"]
+__all__ = ["LeafTable", "Parameters", "checked_weights"]
 
 
 def _frozen(a: Any) -> np.ndarray:
@@ -119,6 +119,10 @@ class Parameters:
 
 
 def _restore(fields: dict[str, Any]) -> Parameters:
+    # (pickle does not keep the read-only flag; the kernels are typed on it)
+    for v in fields.values():
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
     return Parameters(**fields)
 
 
@@ -164,3 +168,33 @@ def _state_tables(layout: Layout, tables: tuple[LeafTable, ...]) -> dict[str, An
     for a in (ltab, ltab_max, gtab):
         a.setflags(write=False)
     return {"ltab": ltab, "ltab_max": ltab_max, "gtab": gtab, "lp_skip": frozenset(skip)}
+
+
+def checked_weights(layout: Layout, w: np.ndarray, normalize: bool) -> np.ndarray:
+    """``w`` (one weight per sum edge) checked for ``set_weights`` and normalised per
+    sum node (``normalize=False``: taken as given, the totals must be 1 within 1e-6)."""
+    w = np.asarray(w, dtype=np.float64)
+    n = int(layout.sum_edge_pos.size)
+    if w.shape != (n,):
+        raise ValueError(
+            f"set_weights: expected {n} weights (one per sum edge), got shape {w.shape}"
+        )
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        bad = int(np.flatnonzero(~np.isfinite(w) | (w < 0))[0])
+        raise ValueError(
+            f"set_weights: weights must be finite and non-negative, weight {bad} is {w[bad]}"
+        )
+    sptr = layout.sum_edge_ptr
+    totals = np.add.reduceat(w, sptr[:-1]) if w.size else np.zeros(0)
+    if np.any(totals <= 0):
+        i = int(np.flatnonzero(totals <= 0)[0])
+        raise ValueError(
+            f"set_weights: sum node {int(layout.sum_nodes[i])} has weights summing to 0"
+        )
+    if normalize:
+        return w / np.repeat(totals, np.diff(sptr))
+    if np.any(np.abs(totals - 1.0) > 1e-6):
+        i = int(np.flatnonzero(np.abs(totals - 1.0) > 1e-6)[0])
+        raise ValueError(f"set_weights(normalize=False): sum node {int(layout.sum_nodes[i])} "
+                         f"has weights summing to {totals[i]:.9g}, expected 1")
+    return w

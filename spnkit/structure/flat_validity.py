@@ -122,50 +122,60 @@ def _check_weights(flat: FlatNet, label: _Labels) -> None:
             f"{WEIGHT_TOLERANCE:g}); pass normalize=True to normalise them")
 
 
-def _scopes(flat: FlatNet, label: _Labels) -> np.ndarray:
-    """The scope id of every node (interned sorted variable arrays); raises on the first
-    incomplete sum or non-decomposable product in topological order."""
-    kind = flat.kind.tolist()
-    ptr, ch, var = flat.child_ptr.tolist(), flat.child_idx.tolist(), flat.leaf_var.tolist()
-    scopes: list[np.ndarray] = []
-    ids: dict[bytes, int] = {}
-    unions: dict[tuple[int, ...], int] = {}
+class _Scopes:
+    """Interned scopes: id ``v < V`` is the single variable ``v``; a larger id is a
+    union of at least two variables, stored once as a sorted array."""
 
-    def intern(vs: np.ndarray) -> int:
+    def __init__(self, V: int) -> None:
+        self.V = V
+        self.unions: list[np.ndarray] = []
+        self.ids: dict[bytes, int] = {}
+
+    def __getitem__(self, s: int) -> np.ndarray:
+        return np.array([s], dtype=np.int64) if s < self.V else self.unions[s - self.V]
+
+    def intern(self, vs: np.ndarray) -> int:
         key = vs.tobytes()
-        s = ids.get(key)
+        s = self.ids.get(key)
         if s is None:
-            s = ids[key] = len(scopes)
-            scopes.append(vs)
+            s = self.ids[key] = self.V + len(self.unions)
+            self.unions.append(vs)
         return s
 
-    sid = [0] * len(kind)
-    for n, k in enumerate(kind):
-        if k <= 1:
-            sid[n] = intern(np.array([var[n]], dtype=np.int64))
-        elif k == 2:
+
+def _scopes(flat: FlatNet, label: _Labels) -> np.ndarray:
+    """The scope id of every node; raises on the first incomplete sum or
+    non-decomposable product in topological order."""
+    kind = flat.kind
+    leaf = kind <= 1
+    scopes = _Scopes(int(flat.leaf_var[leaf].max()) + 1)
+    sid = np.where(leaf, flat.leaf_var, 0).astype(np.int64).tolist()
+    ptr, ch = flat.child_ptr.tolist(), flat.child_idx.tolist()
+    is_sum = (kind == 2).tolist()
+    unions: dict[tuple[int, ...], int] = {}
+    for n in np.flatnonzero(~leaf).tolist():
+        if is_sum[n]:
             sid[n] = sid[ch[ptr[n]]]  # a sum's children are compared after the loop
-        else:
-            key = tuple(sorted([sid[c] for c in ch[ptr[n]:ptr[n + 1]]]))
-            s = unions.get(key)
-            if s is None:
-                if len(key) == 1:
-                    s = key[0]
-                else:
-                    u = np.sort(np.concatenate([scopes[i] for i in key]))
-                    if np.any(u[1:] == u[:-1]):
-                        _check_sums(flat, np.array(sid[:n], dtype=np.int64), scopes, label)
-                        _overlap(flat, n, sid, scopes, label)
-                    s = intern(u)
-                unions[key] = s
-            sid[n] = s
+            continue
+        key = tuple(sorted([sid[c] for c in ch[ptr[n]:ptr[n + 1]]]))
+        s = unions.get(key)
+        if s is None:
+            if len(key) == 1:
+                s = key[0]
+            else:
+                u = np.sort(np.concatenate([scopes[i] for i in key]))
+                if np.any(u[1:] == u[:-1]):
+                    _check_sums(flat, np.array(sid[:n], dtype=np.int64), scopes, label)
+                    _overlap(flat, n, sid, scopes, label)
+                s = scopes.intern(u)
+            unions[key] = s
+        sid[n] = s
     out = np.array(sid, dtype=np.int64)
     _check_sums(flat, out, scopes, label)
     return out
 
 
-def _check_sums(flat: FlatNet, sid: np.ndarray, scopes: list[np.ndarray],
-                label: _Labels) -> None:
+def _check_sums(flat: FlatNet, sid: np.ndarray, scopes: _Scopes, label: _Labels) -> None:
     """Raise for the first sum among the nodes of ``sid`` whose children's scopes differ."""
     N = sid.size
     ptr, ch = flat.child_ptr[:N + 1], flat.child_idx[:flat.child_ptr[N]]
@@ -178,15 +188,14 @@ def _check_sums(flat: FlatNet, sid: np.ndarray, scopes: list[np.ndarray],
     n = int(owner[e])
     i = e - int(ptr[n])
     c0, ci = int(ch[ptr[n]]), int(ch[e])
-    s0, si = scopes[sid[c0]], scopes[sid[ci]]
+    s0, si = scopes[int(sid[c0])], scopes[int(sid[ci])]
     raise InvalidStructureError(
         f"{label(n)}: children have different scopes (not complete/smooth): child 0 "
         f"({label(c0)}) has scope {fmt_vars(s0)}, child {i} ({label(ci)}) has scope "
         f"{fmt_vars(si)}; variables not shared: {fmt_vars(np.setxor1d(s0, si))}")
 
 
-def _overlap(flat: FlatNet, n: int, sid: list[int], scopes: list[np.ndarray],
-             label: _Labels) -> None:
+def _overlap(flat: FlatNet, n: int, sid: list[int], scopes: _Scopes, label: _Labels) -> None:
     kids = flat.child_idx[flat.child_ptr[n]:flat.child_ptr[n + 1]].tolist()
     for i, c in enumerate(kids):
         for j in range(i):
@@ -199,59 +208,68 @@ def _overlap(flat: FlatNet, n: int, sid: list[int], scopes: list[np.ndarray],
     raise AssertionError("no overlap found")  # pragma: no cover
 
 
+_TYPES = ("categorical", "real")
+
+
 def _variables(flat: FlatNet, leaves: dict[int, Leaf],
                label: _Labels) -> tuple[dict[int, str], dict[int, int | None]]:
     """Value type and number of states of every variable (consistent across leaves)."""
-    var_kinds: dict[int, str] = {}
-    first: dict[int, int] = {}
-    explicit: dict[int, tuple[int, int]] = {}
-    max_state: dict[int, tuple[int, int]] = {}
-    kind = flat.kind
-    var, state, ind_k = flat.leaf_var, flat.leaf_state, flat.indicator_states
-    for n in np.flatnonzero(kind <= 1).tolist():
-        v = int(var[n])
-        if kind[n] == 0:
-            vt, k = "categorical", int(ind_k[n])
-            k = None if k < 0 else k
-            ms = max_state.get(v)
-            if ms is None or state[n] > ms[0]:
-                max_state[v] = (int(state[n]), n)
-        else:
-            lf = leaves[n]
-            vt = lf.value_type
-            if vt not in ("categorical", "real"):
-                raise InvalidStructureError(
-                    f"{label(n)}: value_type must be 'categorical' or 'real', got {vt!r}")
-            k = lf.num_states if vt == "categorical" else None
-        prev = var_kinds.get(v)
-        if prev is None:
-            var_kinds[v] = vt
-            first[v] = n
-        elif prev != vt:
-            raise InvalidStructureError(f"variable {v} is used as both {prev} "
-                                        f"({label(first[v])}) and {vt} ({label(n)})")
-        if k is not None:
-            ex = explicit.get(v)
-            if ex is None:
-                explicit[v] = (int(k), n)
-            elif ex[0] != k:
-                raise InvalidStructureError(
-                    f"variable {v} has inconsistent numbers of states: {ex[0]} "
-                    f"({label(ex[1])}) and {k} ({label(n)})")
-    num_states: dict[int, int | None] = {}
-    for v, vt in var_kinds.items():
-        ex, ms = explicit.get(v), max_state.get(v)
-        if vt != "categorical":
-            num_states[v] = None
-        elif ex is not None:
-            if ms is not None and ms[0] >= ex[0]:
-                raise InvalidStructureError(f"variable {v} has {ex[0]} states "
-                                            f"({label(ex[1])}) but {label(ms[1])} uses state "
-                                            f"{ms[0]}")
-            num_states[v] = ex[0]
-        else:
-            num_states[v] = ms[0] + 1 if ms is not None else None
-    return var_kinds, num_states
+    nodes = np.flatnonzero(flat.kind <= 1)  # the leaves, in node order
+    v = flat.leaf_var[nodes].astype(np.int64)
+    is_ind = flat.kind[nodes] == 0
+    real = np.zeros(nodes.size, dtype=bool)
+    k = np.where(is_ind, flat.indicator_states[nodes], -1).astype(np.int64)  # explicit
+    for pos in np.flatnonzero(~is_ind).tolist():  # the non-indicator leaves
+        lf = leaves[int(nodes[pos])]
+        vt = lf.value_type
+        if vt not in _TYPES:
+            raise InvalidStructureError(
+                f"{label(nodes[pos])}: value_type must be 'categorical' or 'real', got {vt!r}")
+        real[pos] = vt == "real"
+        if not real[pos] and lf.num_states is not None:
+            k[pos] = int(lf.num_states)
+    uv, first = np.unique(v, return_index=True)  # first leaf of every variable
+    at = np.searchsorted(uv, v)
+    bad = np.flatnonzero(real != real[first][at])
+    if bad.size:
+        j = int(bad[0])
+        f = int(first[at[j]])
+        raise InvalidStructureError(
+            f"variable {v[j]} is used as both {_TYPES[real[f]]} ({label(nodes[f])}) and "
+            f"{_TYPES[real[j]]} ({label(nodes[j])})")
+    ex = np.flatnonzero(k >= 0)
+    ex_var, ex_first = np.unique(v[ex], return_index=True)
+    ex_k = k[ex][ex_first]
+    bad = np.flatnonzero(k[ex] != ex_k[np.searchsorted(ex_var, v[ex])])
+    if bad.size:
+        j = int(ex[bad[0]])
+        f = int(ex[ex_first[np.searchsorted(ex_var, v[j])]])
+        raise InvalidStructureError(
+            f"variable {v[j]} has inconsistent numbers of states: {k[f]} ({label(nodes[f])}) "
+            f"and {k[j]} ({label(nodes[j])})")
+    # the largest indicator state of every variable (its first indicator)
+    ind = np.flatnonzero(is_ind)
+    st = flat.leaf_state[nodes[ind]].astype(np.int64)
+    o = np.lexsort((ind, -st, v[ind]))
+    o = o[np.r_[True, v[ind][o][1:] != v[ind][o][:-1]]] if o.size else o
+    ms_var, ms_state, ms_pos = v[ind][o], st[o], ind[o]
+    states = np.full(uv.size, -1, dtype=np.int64)
+    states[np.searchsorted(uv, ms_var)] = ms_state + 1
+    has_ex = np.searchsorted(ex_var, ms_var)
+    has_ex = (has_ex < ex_var.size) & (ex_var[np.minimum(has_ex, ex_var.size - 1)] == ms_var)
+    over = np.flatnonzero(has_ex & (ms_state >= ex_k[np.searchsorted(ex_var, ms_var)]
+                                    if ex_var.size else False))
+    if over.size:
+        i = int(over[np.argmin(first[np.searchsorted(uv, ms_var[over])])])
+        f = int(ex[ex_first[np.searchsorted(ex_var, ms_var[i])]])
+        raise InvalidStructureError(
+            f"variable {ms_var[i]} has {k[f]} states ({label(nodes[f])}) but "
+            f"{label(nodes[ms_pos[i]])} uses state {ms_state[i]}")
+    states[np.searchsorted(uv, ex_var)] = ex_k
+    states[real[first]] = -1
+    kinds = [_TYPES[r] for r in real[first].tolist()]
+    return (dict(zip(uv.tolist(), kinds)),
+            {var: (None if s < 0 else s) for var, s in zip(uv.tolist(), states.tolist())})
 
 
 def _deterministic(flat: FlatNet) -> int:
@@ -259,23 +277,36 @@ def _deterministic(flat: FlatNet) -> int:
     indicator or a product with indicator children, and on one variable common to all
     children the indicators' states are pairwise different."""
     kind, ptr, ch = flat.kind, flat.child_ptr, flat.child_idx
-    deg = np.diff(ptr)
-    owner = np.repeat(np.arange(kind.size), deg)
-    is_ind_edge = kind[ch] == 0
+    var, state = flat.leaf_var, flat.leaf_state
+    N = kind.size
+    owner = np.repeat(np.arange(N), np.diff(ptr))
+    is_sum = kind == 2
+    ind_edge = kind[ch] == 0
+    # sums over indicators only: of one variable, with pairwise different states
+    impure = np.zeros(N, dtype=bool)
+    impure[owner[~ind_edge]] = True
+    e = np.flatnonzero((is_sum & ~impure)[owner])
+    ov, cv, cs = owner[e], var[ch[e]], state[ch[e]]
+    bad = np.zeros(N, dtype=bool)
+    bad[ov[cv != var[ch[ptr[ov]]]]] = True
+    o = np.lexsort((cs, ov))
+    dup = (ov[o][1:] == ov[o][:-1]) & (cs[o][1:] == cs[o][:-1])
+    bad[ov[o][1:][dup]] = True
+    count = int((is_sum & ~impure & ~bad).sum())
+    # the others: every child an indicator or a product with an indicator child
     has_sig = kind == 0
-    has_sig[np.unique(owner[(kind[owner] == 3) & is_ind_edge])] = True
-    nosig = np.zeros(kind.size, dtype=bool)
+    has_sig[owner[(kind[owner] == 3) & ind_edge]] = True
+    nosig = np.zeros(N, dtype=bool)
     nosig[owner[~has_sig[ch]]] = True
-    cands = np.flatnonzero((kind == 2) & ~nosig)
-    var, state = flat.leaf_var.tolist(), flat.leaf_state.tolist()
+    cands = np.flatnonzero(is_sum & impure & ~nosig)
+    var_l, state_l = var.tolist(), state.tolist()
     ptr_l, ch_l, kind_l = ptr.tolist(), ch.tolist(), kind.tolist()
 
     def signature(c: int) -> dict[int, int]:
         if kind_l[c] == 0:
-            return {var[c]: state[c]}
-        return {var[g]: state[g] for g in ch_l[ptr_l[c]:ptr_l[c + 1]] if kind_l[g] == 0}
+            return {var_l[c]: state_l[c]}
+        return {var_l[g]: state_l[g] for g in ch_l[ptr_l[c]:ptr_l[c + 1]] if kind_l[g] == 0}
 
-    count = 0
     for n in cands.tolist():
         sigs = [signature(c) for c in ch_l[ptr_l[n]:ptr_l[n + 1]]]
         common = set(sigs[0]).intersection(*sigs[1:])
