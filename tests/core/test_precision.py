@@ -84,6 +84,7 @@ def test_fully_missing_row_is_log_one(seed):
 
 
 def test_dtype_is_checked():
+    net = sk.compile(sk.Sum([sk.Indicator(0, 0, 2), sk.Indicator(0, 1, 2)], [0.5, 0.5]))
     with pytest.raises(ValueError, match="dtype: expected one of"):
         net.log_likelihood(np.zeros((1, 1)), dtype="float16")
 

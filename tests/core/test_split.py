@@ -362,3 +362,33 @@ def test_hundred_thousand_variables_validate_in_bounded_memory():
     x = np.array([[0, 0, 0], [1, 0, -1], [-1, -1, -1]])
     want = np.log([0.5 + 0.5 * 0.25**3, 0.5 * 0.75 * 0.25, 1.0])
     np.testing.assert_allclose(net.log_likelihood(x, method="log"), want, rtol=1e-12, atol=1e-15)
+
+
+def test_arrays_in_any_topological_order_are_laid_out_like_compile():
+    """Arrays not in compiled order (plain topological order, leaf tables by first use)
+    are permuted by the builder into the layout ``compile`` gives."""
+    from spnkit.build import flat_from_order
+    from spnkit.structure.nodes import topological_order
+
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        root = random_spn(rng, num_vars=5, depth=3)
+        flat = flat_from_order(topological_order(root))
+        arrays = {"kind": flat.kind, "child_ptr": flat.child_ptr, "child_idx": flat.child_idx,
+                  "sum_weights": flat.sum_weights, "leaf_var": flat.leaf_var,
+                  "leaf_state": flat.leaf_state, "indicator_states": flat.indicator_states}
+        leaf_types = []
+        for cls, nodes, params in flat.tables:
+            arrays[f"leaf.{cls.kind}.nodes"] = nodes
+            arrays.update({f"leaf.{cls.kind}.{k}": v for k, v in params.items()})
+            leaf_types.append({"kind": cls.kind, "params": sorted(params)})
+        info = {"num_nodes": flat.kind.size, "num_edges": flat.child_idx.size,
+                "num_vars": 5, "node_names": flat.names, "leaf_types": leaf_types}
+        net = sk.CompiledSPN.from_arrays(arrays, info)
+        ref = sk.compile(root)
+        np.testing.assert_array_equal(net.child_idx, ref.child_idx)
+        # (loading normalises the weights once more: equal to the last bits)
+        np.testing.assert_allclose(net.weights, ref.weights, rtol=1e-15)
+        assert net.node_names == ref.node_names
+        X = random_evidence(root, rng, 40, p_missing=0.3)
+        np.testing.assert_allclose(net.log_likelihood(X), ref.log_likelihood(X), rtol=1e-13)
