@@ -38,6 +38,15 @@ def kernel_sources(package: Path = _PACKAGE) -> list[Path]:
     return sorted((package / "kernels").glob("*.py")) + [package / "_numba_config.py"]
 
 
+def kernel_cache_indexes() -> list[str]:
+    """File names of the cached kernels' index files (``<module>.<function>-<line>
+    .<python>.nbi``): in ``NUMBA_CACHE_DIR`` if set (numba mirrors the source tree
+    there), else next to the kernel sources."""
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    files = Path(root).rglob("*.nbi") if root else (_PACKAGE / "kernels" / "__pycache__").glob("*.nbi")
+    return [f.name for f in files]
+
+
 def purge_stale_cache(package: Path = _PACKAGE, sources: Sequence[Path] | None = None) -> bool:
     """Delete ``package``'s cached numba kernels (``**/__pycache__/*.nbi|*.nbc``) if
     ``sources`` (default: spnkit's kernel files) changed since they were written;

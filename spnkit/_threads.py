@@ -20,6 +20,8 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, wait
 
+from . import precompile
+
 _lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
@@ -41,6 +43,7 @@ def _workers(n: int) -> ThreadPoolExecutor:
 
 def run(kernel: Callable[..., object], T: int, *args: object) -> None:
     """``kernel(*args, t, t + 1)`` for every thread ``t < T``, on ``T`` threads."""
+    precompile.wait()  # (kernels being compiled in the background: see spnkit.precompile)
     if T <= 1:
         kernel(*args, 0, 1)
         return

@@ -16,6 +16,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import spnkit.precompile
+
 __all__ = ["add_command", "reproduce"]
 
 
@@ -51,6 +53,9 @@ def reproduce(
     yes, except with ``quick``, a smoke test whose time the paper's hard EM would
     double).
     """
+    # the query kernels compile in subprocesses meanwhile (a cold cache: see
+    # spnkit.precompile); the first query waits for them
+    spnkit.precompile.precompile(background=True)
     if paper_row is None:
         paper_row = not quick
     from .data import default_dataset
