@@ -481,6 +481,12 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                         ka = k if weighted else 0
                         for b in range(nb):
                             arg[sp, b] = AI[ka, b]
+                        if per_sum:
+                            # pass 2 recomputes pass 1's terms: no child attains the
+                            # maximum only if the two computed them differently; the row is
+                            # then redone on the float64 path (never a bad index)
+                            for b in range(nb):
+                                flag[b] |= np.int32(AI[k, b] == NO_CHILD)
                 bn0 = bn1
             # renormalise by the power of two just above the group maximum (exact)
             # (branch-free, so that it vectorises)
