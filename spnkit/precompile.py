@@ -30,11 +30,15 @@ __all__ = ["GROUPS", "precompile", "wait"]
 
 log = logging.getLogger(__name__)
 
-#: the kernels compiled by each subprocess, by the query that compiles them (about
-#: equal compile times: the first kernel of a process also compiles the shared
-#: upward pass)
-GROUPS: tuple[tuple[str, ...], ...] = (("log_likelihood", "node_values"),
-                                       ("mpe", "flows"))
+#: the kernels compiled by each subprocess, by the query that compiles them. Every
+#: kernel contains the scaled upward pass (~12 s of a cold compile): the first group
+#: compiles it first (log_likelihood) and the others start once it is in the cache,
+#: so it is compiled once. Measured alone: (log_likelihood, node_values) 30 s, mpe
+#: 26 s, flows 28 s, each with its own upward pass.
+GROUPS: tuple[tuple[str, ...], ...] = (("log_likelihood", "node_values"), ("mpe",),
+                                       ("flows",))
+#: how long a later group waits for the first one's upward pass in the cache
+WAIT_FOR_UPWARD_S = 120.0
 
 _lock = threading.Lock()
 _pending: list[subprocess.Popen] = []
@@ -53,10 +57,10 @@ def precompile(background: bool = False,
                              f"{sorted(known)}")
     if not _numba_config.CACHE or _cache_is_warm():
         return
-    procs = [subprocess.Popen([sys.executable, "-c", _WORKER, *g],
+    procs = [subprocess.Popen([sys.executable, "-c", _WORKER, *(["@upward"] if i else []), *g],
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               env={**os.environ, "NUMBA_NUM_THREADS": "1"})
-             for g in groups]
+             for i, g in enumerate(groups)]
     with _lock:
         _pending.extend(procs)
     if not background:
@@ -111,7 +115,18 @@ def _tiny_network():
 
 
 def _run(queries: list[str]) -> None:
+    import time
+
     import numpy as np
+
+    if queries and queries[0] == "@upward":
+        # wait for the first group to cache the shared upward pass, then load it
+        queries = queries[1:]
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < WAIT_FOR_UPWARD_S and not any(
+                f.startswith("scaled.scaled_up_chunk-")
+                for f in _numba_config.kernel_cache_indexes()):
+            time.sleep(0.25)
 
     from .compiled import compile as compile_net
 
