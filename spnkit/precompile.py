@@ -13,7 +13,8 @@ what does not need the kernels) and its first kernel call (:func:`spnkit._thread
 waits for the subprocesses. A subprocess that fails costs only its time: the query
 then compiles in process, as it would have without this (a warning says so).
 
-Nothing happens when the kernel cache is off (``SPNKIT_NUMBA_CACHE=0``).
+Nothing happens when the kernel cache is off (``SPNKIT_NUMBA_CACHE=0``) or already
+holds the big kernels.
 """
 
 from __future__ import annotations

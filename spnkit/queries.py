@@ -134,6 +134,15 @@ def reached_leaves(L: Layout, leaf_of: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- upward passes
+def _scaled_pass(L: Layout, p: Parameters) -> tuple:
+    """The layout and parameter arrays of the scaled upward pass, in the order the
+    likelihood, node-value and flow kernels take them (after ``X, LP, B``)."""
+    return (L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in, L.block_end, L.row_plan,
+            L.child_ptr, L.child_idx, p.wlin, L.edge_group, L.buffer_row, L.edge_row,
+            L.leaf_var, L.leaf_state, L.leaf_col, L.sum_pos, p.gtab, p.ltab, p.ltab_max,
+            L.node_grp)
+
+
 def root_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, maxmode: bool,
                 method: str) -> np.ndarray:
     """The root's log value per row (sum or max-product upward pass)."""
@@ -146,11 +155,7 @@ def root_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, maxmode
         if method == "scaled":
             T, B = threads_and_chunk(Xc.shape[0], UPWARD_CHUNK)
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
-            _threads.run(scaled_ll_kernel, T,
-                         Xc, LP, B, L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in,
-                         L.block_end, L.row_plan, L.child_ptr, L.child_idx, p.wlin,
-                         L.edge_group, L.buffer_row, L.edge_row, L.leaf_var, L.leaf_state,
-                         L.leaf_col, L.sum_pos, p.gtab, p.ltab, p.ltab_max, L.node_grp,
+            _threads.run(scaled_ll_kernel, T, Xc, LP, B, *_scaled_pass(L, p),
                          maxmode, *ws.scaled(T, B), o, flag)
             redo = np.flatnonzero(flag)
             if redo.size:
@@ -188,11 +193,7 @@ def node_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, idx: np
         if method == "scaled":
             T, B = threads_and_chunk(Xc.shape[0], UPWARD_CHUNK)
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
-            _threads.run(scaled_nodes_kernel, T,
-                         Xc, LP, B, L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in,
-                         L.block_end, L.row_plan, L.child_ptr, L.child_idx, p.wlin,
-                         L.edge_group, L.buffer_row, L.edge_row, L.leaf_var, L.leaf_state,
-                         L.leaf_col, L.sum_pos, p.gtab, p.ltab, p.ltab_max, L.node_grp, idx,
+            _threads.run(scaled_nodes_kernel, T, Xc, LP, B, *_scaled_pass(L, p), idx,
                          *ws.scaled(T, B), o, flag)
             redo = np.flatnonzero(flag)
             if redo.size:
@@ -357,11 +358,8 @@ def _flow_call(L, p, ws, Xc, want_full, width, sel):
             ws.buffer("FAC64", (T, L.num_groups, B), np.float64),
             ws.buffer("PS", (T, 4, max(L.max_fanin, B)), np.float64),
             ws.buffer("Q", (T, L.max_block, B), np.float64))
-    _threads.run(scaled_flow_kernel, T,
-                 Xc, LP, B, L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in, L.block_end,
-                 L.row_plan, L.child_ptr, L.child_idx, p.wlin, L.edge_group, L.buffer_row,
-                 L.edge_row, L.leaf_var, L.leaf_state, L.leaf_col, L.sum_pos, p.gtab, p.ltab,
-                 p.ltab_max, L.node_grp, L.kind, L.sum_edge_of, want_full, sel,
+    _threads.run(scaled_flow_kernel, T, Xc, LP, B, *_scaled_pass(L, p),
+                 L.kind, L.sum_edge_of, want_full, sel,
                  *ws.scaled(T, B), *bufs, fo, cnt, ro, lc, flag)
     counts = cnt.sum(axis=0)[:nw]
     redo = np.flatnonzero(flag)

@@ -144,6 +144,13 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
     ffac = fbits.view(np.float32)
     A0 = A[0]
     A1 = A[1]
+    # shared: the choice by S_c alone is one running argmax per block (row 0 of A1/AI),
+    # so the sums keep the fast accumulation paths; per_sum: the choice by w_c S_c, sum
+    # by sum
+    shared = rec and not weighted
+    per_sum = rec and weighted
+    # the largest terms as int32 bit patterns: the sums' values in max mode
+    BI = (A0 if maxmode else A1).view(np.int32)
     for v in range(nv):
         for b in range(nb):
             XT[v, b] = X[r0 + b, v]
@@ -253,13 +260,6 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                 # wide sums: float32 partial sums of ACC32_MAX_CHILDREN children, added in
                 # float64 (A64)
                 wide = C > ACC32_MAX_CHILDREN and not maxmode
-                # shared: the choice by S_c alone is one running argmax per block (row 0
-                # of A1/AI), so the sums keep the fast accumulation paths; per_sum: the
-                # choice by w_c S_c, sum by sum
-                shared = rec and not weighted
-                per_sum = rec and weighted
-                # the largest terms as int32 bit patterns: the sums' values in max mode
-                BI = (A0 if maxmode else A1).view(np.int32)
                 for k in range(K):
                     for b in range(nb):
                         A0[k, b] = 0.0
