@@ -1,13 +1,12 @@
 """spnkit.precompile: kernels compiled in subprocesses before the first query.
 
-The real effect (a cold `spnkit-dgsm reproduce --quick`: 2:33 -> 2:01 on a 2-core
-machine) is measured, not tested: compiling the kernels takes most of a minute. These
+The real effect (a cold `spnkit-dgsm reproduce --quick`: 2:33 without it, 1:42 and
+1:51 with it, on a 2-core machine) is measured, not tested: compiling the kernels takes most of a minute. These
 tests check the mechanics with stand-in subprocesses."""
 
 from __future__ import annotations
 
 import logging
-import time
 
 import numpy as np
 import pytest
@@ -44,10 +43,8 @@ def test_the_first_query_waits_for_background_compilation(cold, monkeypatch, tmp
     monkeypatch.setattr(precompile, "_WORKER",
                         f"import time, pathlib; time.sleep(1.0); pathlib.Path({str(done)!r})"
                         ".touch()")
-    t0 = time.perf_counter()
     precompile.precompile(background=True, groups=(("mpe",),))
-    assert time.perf_counter() - t0 < 0.9  # returned at once
-    assert not done.exists()
+    assert not done.exists()  # returned before the subprocess finished
     net = sk.compile(sk.Sum([sk.Indicator(0, 0, 2), sk.Indicator(0, 1, 2)], [0.5, 0.5]))
     net.log_likelihood(np.array([[0]]))
     assert done.exists()  # the query ran after the subprocess had finished

@@ -8,17 +8,10 @@ from spnkit import queries
 from spnkit.learn import e_step
 from spnkit.testing import random_evidence, random_spn
 
+from .conftest import QUERIES as BASE_QUERIES
+
 QUERIES = {
-    "log_likelihood": lambda net, X: net.log_likelihood(X),
-    "log_likelihood log": lambda net, X: net.log_likelihood(X, method="log"),
-    "log_max_product": lambda net, X: net.log_max_product(X),
-    "mpe": lambda net, X: np.column_stack(net.mpe(X)),
-    "mpe sum": lambda net, X: np.column_stack(net.mpe(X, upward="sum")),
-    "sample": lambda net, X: net.sample(len(X), evidence=X, seed=11),
-    "expected_counts": lambda net, X: net.expected_counts(X)[0],
-    "mpe_counts": lambda net, X: net.mpe_counts(X)[0],
-    "node_log_values": lambda net, X: net.node_log_values(X, np.arange(net.num_nodes)),
-    "log_derivatives": lambda net, X: net.log_derivatives(X),
+    **BASE_QUERIES,
     "soft e_step": lambda net, X: e_step(net, X, learn_leaves=True).edge_counts,
     "hard e_step": lambda net, X: e_step(net, X, hard=True).edge_counts,
 }

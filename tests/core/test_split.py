@@ -20,18 +20,12 @@ import spnkit as sk
 from spnkit import Indicator, InvalidStructureError, ModelFileError, Product, Sum
 from spnkit.testing import random_evidence, random_spn
 
+from .conftest import QUERIES as BASE_QUERIES
+
 QUERIES = {
-    "log_likelihood": lambda net, X: net.log_likelihood(X),
-    "log_likelihood log": lambda net, X: net.log_likelihood(X, method="log"),
-    "log_max_product": lambda net, X: net.log_max_product(X),
-    "mpe": lambda net, X: np.column_stack(net.mpe(X)),
-    "mpe sum": lambda net, X: np.column_stack(net.mpe(X, upward="sum")),
+    **BASE_QUERIES,
     "sample": lambda net, X: net.sample(len(X), evidence=X, seed=3),
-    "expected_counts": lambda net, X: net.expected_counts(X)[0],
     "expected_counts log": lambda net, X: net.expected_counts(X, method="log")[0],
-    "mpe_counts": lambda net, X: net.mpe_counts(X)[0],
-    "node_log_values": lambda net, X: net.node_log_values(X, np.arange(net.num_nodes)),
-    "log_derivatives": lambda net, X: net.log_derivatives(X),
     "leaf_stats": lambda net, X: net.leaf_stats(X)[1],
 }
 
