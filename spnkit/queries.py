@@ -240,13 +240,21 @@ def mpe_pass(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, maxmode: b
         sl = slice(s, min(n, s + ROWS_PER_CALL))
         Xc = Xf[sl]
         LP = leaf_lp(L, p, Xc, maxmode, scaled)
-        o, lo, v, c = _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, code)
-        val[sl] = v
-        if fill:
-            out[sl], leaf_of[sl] = o, lo
-        if do_counts:
-            counts += c
+        _merge_mpe((out, leaf_of, val, counts), sl,
+                   _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, code))
     return out, leaf_of, val, counts
+
+
+def _merge_mpe(dst: tuple, rows, part: tuple) -> None:
+    """Write the (completions, leaf columns, values, counts) of an MPE call on
+    ``rows`` into ``dst``; completions are None without fill, counts without counts."""
+    out, leaf_of, val, counts = dst
+    o, lo, v, c = part
+    val[rows] = v
+    if out is not None:
+        out[rows], leaf_of[rows] = o, lo
+    if counts is not None:
+        counts += c
 
 
 #: dummy (T, 1, ...) buffers of the scaled pass for a log-space MPE call
@@ -288,13 +296,9 @@ def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code)
     redo = np.flatnonzero(flag)
     if redo.size:
         Xr = np.ascontiguousarray(Xc[redo])
-        o2, lo2, v2, c2 = _mpe_call(L, p, ws, Xr, leaf_lp(L, p, Xr, maxmode), maxmode,
-                                    weighted, do_counts, fill, 1)
-        val[redo] = v2
-        if fill:
-            out[redo], leaf_of[redo] = o2, lo2
-        if do_counts:
-            counts += c2
+        _merge_mpe((out, leaf_of, val, counts), redo,
+                   _mpe_call(L, p, ws, Xr, leaf_lp(L, p, Xr, maxmode), maxmode, weighted,
+                             do_counts, fill, 1))
     return out, leaf_of, val, counts
 
 
