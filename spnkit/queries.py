@@ -260,7 +260,7 @@ def _merge_mpe(dst: tuple, rows, part: tuple) -> None:
 #: dummy (T, 1, ...) buffers of the scaled pass for a log-space MPE call
 _LOG_DUMMIES = [(2, np.float32), (2, np.int64), (2, np.float32), (2, np.float64),
                 (2, np.float32), (2, np.int64), (2, np.int32), (3, np.float32),
-                (2, np.float64), (2, np.int32)]
+                (2, np.float64), (3, np.int32)]
 
 
 def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code):

@@ -78,7 +78,8 @@ class Workspace:
               # block accumulators and best values (float32), wide-sum partial sums
               self.buffer("A", (T, 2, K, B), np.float32),
               self.buffer("A64", (T, K, B), np.float64),
-              self.buffer("AI", (T, K, B), np.int32))
+              # block choices, two rows per sum (read one, write the other)
+              self.buffer("AI", (T, 2, K, B), np.int32))
         self._tls.scaled_ws = ((T, B), ws)
         return ws
 

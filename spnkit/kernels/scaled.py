@@ -73,38 +73,37 @@ __all__ = ["ACC32_MAX_CHILDREN", "FLAG_EXPONENT", "GROUP_LEAF", "GROUP_PRODUCT",
 
 
 
-#: larger than any child position (not the int32 maximum: LLVM folds a minimum with
-#: that into a masked store, which is slow on AMD Zen)
-NO_CHILD = np.int32(0x40000000)
+@njit_serial
+def _track_row(xr, j, nb, best, arg_in, arg_out):
+    """Running argmax over a block's children (by value alone): child ``j``'s row.
+
+    ``best`` holds bit patterns (non-negative floats order as their int32 patterns);
+    the choices are read from ``arg_in`` and written to ``arg_out``, another row (the
+    caller alternates them child by child). A running "if larger, keep" store into
+    the row it reads compiles to masked stores, several times slower on AMD Zen."""
+    jj = np.int32(j)
+    for b in range(nb):
+        t = np.float32(xr[b]).view(np.int32)
+        arg_out[b] = jj if t > best[b] else arg_in[b]
+        best[b] = max(best[b], t)
 
 
 @njit_serial
-def _track_row(xr, j, nb, best, arg):
-    """Running argmax over a block's children (by value alone): child ``j``'s row."""
+def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg_in, arg_out):
+    """:func:`_track_row` of child ``j`` = M[a0] * M[a1] and, if ``b0 >= 0``, child
+    ``j + 1`` = M[b0] * M[b1] (the products the block's accumulation computes); with
+    two children the result is back in ``arg_in``."""
     jj = np.int32(j)
     for b in range(nb):
-        better = xr[b] > best[b]
-        best[b] = xr[b] if better else best[b]
-        arg[b] = jj if better else arg[b]
-
-
-@njit_serial
-def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg):
-    """Running argmax: child ``j`` = M[a0] * M[a1] (and, if ``b0 >= 0``, child ``j + 1``
-    = M[b0] * M[b1]), the products the block's accumulation computes."""
-    jj = np.int32(j)
-    for b in range(nb):
-        x = M[a0, b] * M[a1, b]
-        better = x > best[b]
-        best[b] = x if better else best[b]
-        arg[b] = jj if better else arg[b]
+        t = np.float32(M[a0, b] * M[a1, b]).view(np.int32)
+        arg_out[b] = jj if t > best[b] else arg_in[b]
+        best[b] = max(best[b], t)
     if b0 >= 0:
         jj = np.int32(j + 1)
         for b in range(nb):
-            y = M[b0, b] * M[b1, b]
-            better = y > best[b]
-            best[b] = y if better else best[b]
-            arg[b] = jj if better else arg[b]
+            t = np.float32(M[b0, b] * M[b1, b]).view(np.int32)
+            arg_in[b] = jj if t > best[b] else arg_out[b]
+            best[b] = max(best[b], t)
 
 
 @njit_serial
@@ -120,7 +119,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
     Workspace rows: W32 = (2 scratch rows, gmax, product scratch of length >= max(nb, max fan-in));
     W64[0] = s* of a sum group (the running product of a tracked product);
     WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
-    AI = block argmax. One row (``nb == 1``) runs :func:`spnkit.kernels.row.scaled_up_row`
+    AI = block choices (2, max block, B). One row (``nb == 1``) runs :func:`spnkit.kernels.row.scaled_up_row`
     with the row plan ``rplan``.
 
     Callers pass ``maxmode``, ``rec`` and ``weighted`` as plain bools (``bool(True)``,
@@ -144,13 +143,15 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
     ffac = fbits.view(np.float32)
     A0 = A[0]
     A1 = A[1]
-    # shared: the choice by S_c alone is one running argmax per block (row 0 of A1/AI),
-    # so the sums keep the fast accumulation paths; per_sum: the choice by w_c S_c, sum
-    # by sum
+    # shared: the choice by S_c alone is one running argmax per block (best in row 0 of
+    # A1), so the sums keep the fast accumulation paths; per_sum: the choice by w_c S_c,
+    # sum by sum. The choices alternate between AI[0] and AI[1] child by child (child j
+    # reads AI[j % 2], writes the other): see _track_row.
     shared = rec and not weighted
     per_sum = rec and weighted
     # the largest terms as int32 bit patterns: the sums' values in max mode
     BI = (A0 if maxmode else A1).view(np.int32)
+    BS = A1.view(np.int32)[0]
     for v in range(nv):
         for b in range(nb):
             XT[v, b] = X[r0 + b, v]
@@ -269,18 +270,16 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                     if per_sum:
                         for b in range(nb):
                             A1[k, b] = 0.0
-                            AI[k, b] = NO_CHILD
+                            AI[0, k, b] = 0
                 if shared:
                     for b in range(nb):
-                        A1[0, b] = -1.0
-                        AI[0, b] = 0
+                        BS[b] = 0
+                        AI[0, 0, b] = 0
                 # (weight_sums mirrors the order of the adds below, pairs included)
                 # Passes over the block's children: 0 the sums, 1 the largest term
-                # w_c S_c of every sum (its value in max mode), 2 the first child
-                # attaining it (the choice by w_c S_c). A running "if larger, keep" loop
-                # compiles to masked stores, several times slower on AMD Zen; a maximum
-                # of int32 bit patterns and a minimum of child positions do not.
-                for pss in range(1 if maxmode else 0, 3 if per_sum else (2 if maxmode else 1)):
+                # w_c S_c of every sum (its value in max mode) as a maximum of int32 bit
+                # patterns, with the first child attaining it (the choice by w_c S_c).
+                for pss in range(1 if maxmode else 0, 2 if (per_sum or maxmode) else 1):
                     pair_ok = pss == 0 and not multi
                     j = np.int64(0)  # (not a literal 0: one compilation of the _track_*)
                     while j < C:
@@ -302,7 +301,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 b0 = erow[ptr[d]]
                                 b1 = erow[ptr[d] + 1]
                                 if shared:
-                                    _track_pair(M, a0, a1, b0, b1, j, nb, A1[0], AI[0])
+                                    _track_pair(M, a0, a1, b0, b1, j, nb, BS, AI[0, 0], AI[1, 0])
                                 k4 = 0
                                 while k4 + 4 <= K:
                                     wa0 = wlin[e0 + k4 * C + j]
@@ -382,18 +381,24 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                         prow[b] *= FAC[h, b]
                         if shared:
                             if fused:
-                                _track_pair(M, c0, c1, np.int32(-1), np.int32(-1), j, nb, A1[0], AI[0])
+                                _track_pair(M, c0, c1, np.int32(-1), np.int32(-1), j, nb, BS,
+                                            AI[j & 1, 0], AI[1 - (j & 1), 0])
                             else:
-                                _track_row(prow, j, nb, A1[0], AI[0])
+                                _track_row(prow, j, nb, BS, AI[j & 1, 0], AI[1 - (j & 1), 0])
                         k4 = 0
-                        if pss == 2:
-                            # the first child whose term is the largest
+                        if pss == 1 and per_sum:
+                            # the largest term and the first child attaining it, sum by sum
+                            # (four at a time would not vectorise: too many rows that may
+                            # alias); bit patterns of non-negative floats order as their
+                            # values; choices from AI[p] into AI[1 - p], see _track_row
+                            p = j & 1
                             jj = np.int32(j)
                             for k in range(K):
                                 w = wlin[e0 + k * C + j]
                                 for b in range(nb):
-                                    hit = np.float32(w * prow[b]).view(np.int32) == BI[k, b]
-                                    AI[k, b] = min(AI[k, b], jj if hit else NO_CHILD)
+                                    t0 = np.float32(w * prow[b]).view(np.int32)
+                                    AI[1 - p, k, b] = jj if t0 > BI[k, b] else AI[p, k, b]
+                                    BI[k, b] = max(BI[k, b], t0)
                             j += 1
                             continue
                         # four sums at a time: one pass over the child row feeds 4 rows
@@ -403,8 +408,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                             w2 = wlin[e0 + (k4 + 2) * C + j]
                             w3 = wlin[e0 + (k4 + 3) * C + j]
                             if pss == 1:
-                                # the largest term (bit patterns of non-negative floats
-                                # order as their values)
+                                # the largest term (max mode: the sums' values)
                                 for b in range(nb):
                                     x = prow[b]
                                     BI[k4, b] = max(BI[k4, b], np.float32(w0 * x).view(np.int32))
@@ -477,16 +481,11 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                     for b in range(nb):
                         gbits[b] = max(gbits[b], np.float32(M[rn, b]).view(np.int32))
                     if rec:
+                        # (after child C - 1 the choices are in AI[C % 2])
                         sp = sum_pos[n]
                         ka = k if weighted else 0
                         for b in range(nb):
-                            arg[sp, b] = AI[ka, b]
-                        if per_sum:
-                            # pass 2 recomputes pass 1's terms: no child attains the
-                            # maximum only if the two computed them differently; the row is
-                            # then redone on the float64 path (never a bad index)
-                            for b in range(nb):
-                                flag[b] |= np.int32(AI[k, b] == NO_CHILD)
+                            arg[sp, b] = AI[C & 1, ka, b]
                 bn0 = bn1
             # renormalise by the power of two just above the group maximum (exact)
             # (branch-free, so that it vectorises)
