@@ -149,8 +149,35 @@ def spflow_bench(quick: bool) -> dict[str, float] | str:
 
 
 SPNKIT_KEYS = ("ind B=1", "ind B=64", "ind B=1024", "cat B=1", "cat B=64", "cat B=1024",
-               "ind 25% missing B=1024", "1 thread B=1024", "MPE ms B=1", "MPE ms/grid B=64",
-               "EM iteration s (2000 grids)")
+               "ind 25% missing B=1024", "1 thread B=1024", "threads / 1 thread B=1024",
+               "MPE ms B=1", "MPE ms/grid B=64", "EM iteration s (2000 grids)")
+
+
+def thread_ratio(net, X: np.ndarray, pairs: int) -> tuple[float, float]:
+    """(median 1-thread rate, median all-threads / 1-thread ratio) on ``X``.
+
+    One call on one thread and one on all threads, alternated ``pairs`` times, each
+    ratio from one such pair: a ratio of two rates measured minutes apart also
+    measures how the machine changed in between (on the 2-core VMs here, single runs
+    gave "1.20" and "2.41"). The one-thread calls run on a copy of the network, so
+    neither thread count reallocates its work buffers on every call.
+    """
+    nthreads = numba.get_num_threads()
+    one = net.copy()
+    one.log_likelihood(X)
+    net.log_likelihood(X)
+    rates, ratios = [], []
+    try:
+        for _ in range(pairs):
+            numba.set_num_threads(1)
+            t1 = seconds_per_call(lambda: one.log_likelihood(X), 0.1, CLOCK)
+            numba.set_num_threads(nthreads)
+            tn = seconds_per_call(lambda: net.log_likelihood(X), 0.1, CLOCK)
+            rates.append(len(X) / t1)
+            ratios.append(t1 / tn)
+    finally:
+        numba.set_num_threads(nthreads)
+    return statistics.median(rates), statistics.median(ratios)
 
 
 def measure_spnkit(reps: int) -> dict[str, float]:
@@ -171,19 +198,15 @@ def measure_spnkit(reps: int) -> dict[str, float]:
                                                reps)
     Xm = random_grids(1024, seed=1, missing=0.25)
     out["ind 25% missing B=1024"] = median_rate(lambda: net.log_likelihood(Xm), 1024, reps)
-    nthreads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        out["1 thread B=1024"] = median_rate(lambda: net.log_likelihood(X), 1024, reps)
-    finally:
-        numba.set_num_threads(nthreads)
+    out["1 thread B=1024"], out["threads / 1 thread B=1024"] = thread_ratio(net, X, 3 * reps)
     miss = random_grids(64, seed=2, missing=0.25)
     out["MPE ms B=1"] = 1000.0 / median_rate(lambda: net.mpe(miss[:1]), 1, reps)
     out["MPE ms/grid B=64"] = 1000.0 / median_rate(lambda: net.mpe(miss), 64, reps)
     data = random_grids(2000, seed=3)
     enet = net.copy()
+    enet.fit(data, method="hard_em", max_iter=1, tol=0.0, verbose=False)  # warm-up
     times = []
-    for _ in range(max(3, reps // 2)):
+    for _ in range(max(5, reps)):
         h = enet.fit(data, method="hard_em", max_iter=1, tol=0.0, verbose=False)
         times.append(h.times[0])
     out["EM iteration s (2000 grids)"] = statistics.median(times)
@@ -311,7 +334,8 @@ def main() -> None:
             print(f"  {k:<30} {a:>10.4g}")
     print(f"  cat / ind speed: " + ", ".join(
         f"B={bs} {after[f'cat B={bs}'] / after[f'ind B={bs}']:.2f}" for bs in (1, 64, 1024)))
-    print(f"  2 threads / 1 thread at B=1024: {after['ind B=1024'] / after['1 thread B=1024']:.2f}")
+    print(f"  {res['numba_threads']} threads / 1 thread at B=1024 (median of alternated pairs): "
+          f"{after['threads / 1 thread B=1024']:.2f}")
     if isinstance(torch_res, dict):
         print(f"torch layered (float32), max |log-lik difference| "
               f"{torch_res['max |torch - spnkit| log-lik']:.2e}:")

@@ -35,16 +35,36 @@ ROWS_PER_CALL = 16384
 #: B=1024 ~10 % faster than 128 and ~30 % faster than 64 (on two threads too);
 UPWARD_CHUNK = 256
 #: MPE and hard-EM statistics (upward pass with recorded choices, then the walk,
-#: walk.MAX_ROWS rows at a time): 128 columns, weighted hard-EM counts over 2000 grids
-#: 0.25 -> 0.20 s against 64 (256: no better);
-SCALED_CHUNK = 128
+#: walk.MAX_ROWS rows at a time): 256 columns, weighted hard-EM counts over 2000 grids
+#: 0.131 -> 0.105 s on two threads against 128 (0.209 -> 0.195 s on one; 128 against
+#: 64: 0.25 -> 0.20 s);
+SCALED_CHUNK = 256
 #: derivatives, flows and soft-EM statistics (float64 derivatives: twice the buffer):
-#: 128 columns, 2000 rows' expected counts 0.44 -> 0.34 s against 64 (256: no better);
-FLOW_CHUNK = 128
+#: 256 columns, 2000 rows' expected counts 0.23 -> 0.18 s on two threads against 128
+#: (0.38 -> 0.32 s on one). (Session 7 measured "256: no better" for both: its runs
+#: alternated queries of two chunk shapes, and the workspace then reallocated its
+#: buffers on every call; it now keeps them, see Workspace.buffer.)
+FLOW_CHUNK = 256
+#: one thread's chunk buffers stay under this many bytes: a network with more buffer
+#: rows gets narrower chunks (at least 16 columns), not proportionally more memory
+#: (DGSM network: ~100 kB per column of a flow chunk, so 256 columns fit)
+WORK_BYTES = 64 << 20
 #: the float64 log-space path
 LOG_CHUNK = 16
 # (sampling walks a log-space chunk at once: at most walk.MAX_ROWS rows)
 assert LOG_CHUNK <= WALK_MAX_ROWS
+
+
+def column_cap(cap: int, bytes_per_column: int) -> int:
+    """``cap`` columns, or fewer (a multiple of 16, at least 16 unless ``cap`` is smaller) so that one thread's
+    buffers of ``bytes_per_column`` bytes per column stay within :data:`WORK_BYTES`."""
+    fit = WORK_BYTES // max(int(bytes_per_column), 1) // 16 * 16
+    return int(min(cap, max(16, fit)))
+
+
+def _scaled_bytes(L: Layout) -> int:
+    """Bytes per column of the scaled pass's buffers (values, scales, factors, data)."""
+    return 4 * L.num_rows + 12 * L.num_groups + 8 * max(L.num_vars, 1)
 
 
 def threads_and_chunk(n: int, cap: int) -> tuple[int, int]:
@@ -153,7 +173,7 @@ def root_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, maxmode
         LP = leaf_lp(L, p, Xc, maxmode, scaled=method == "scaled")
         o = out[s:s + Xc.shape[0]]
         if method == "scaled":
-            T, B = threads_and_chunk(Xc.shape[0], UPWARD_CHUNK)
+            T, B = threads_and_chunk(Xc.shape[0], column_cap(UPWARD_CHUNK, _scaled_bytes(L)))
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
             _threads.run(scaled_ll_kernel, T, Xc, LP, B, *_scaled_pass(L, p),
                          maxmode, *ws.scaled(T, B), o, flag)
@@ -191,7 +211,7 @@ def node_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, idx: np
         LP = leaf_lp(L, p, Xc, False, scaled=method == "scaled")
         o = np.empty((Xc.shape[0], idx.size), dtype=np.float64)
         if method == "scaled":
-            T, B = threads_and_chunk(Xc.shape[0], UPWARD_CHUNK)
+            T, B = threads_and_chunk(Xc.shape[0], column_cap(UPWARD_CHUNK, _scaled_bytes(L)))
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
             _threads.run(scaled_nodes_kernel, T, Xc, LP, B, *_scaled_pass(L, p), idx,
                          *ws.scaled(T, B), o, flag)
@@ -265,7 +285,8 @@ _LOG_DUMMIES = [(2, np.float32), (2, np.int64), (2, np.float32), (2, np.float64)
 
 def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code):
     nr = Xc.shape[0]
-    T, B = threads_and_chunk(nr, SCALED_CHUNK if method_code == 0 else LOG_CHUNK)
+    cap = column_cap(SCALED_CHUNK, _scaled_bytes(L) + 4 * L.sum_nodes.size)
+    T, B = threads_and_chunk(nr, cap if method_code == 0 else LOG_CHUNK)
     if fill:
         out = Xc.copy()
         leaf_of = np.full((nr, max(L.num_vars, 1)), -1, dtype=np.int32)
@@ -354,7 +375,8 @@ def _flow_call(L, p, ws, Xc, want_full, width, sel):
     """Scaled upward + backward pass; flagged rows are redone on the log path."""
     nr, N, nw = Xc.shape[0], L.num_nodes, p.weights.size
     LP = leaf_lp(L, p, Xc, False, scaled=True)
-    T, B = threads_and_chunk(nr, FLOW_CHUNK)
+    full_bytes = 8 * (L.num_rows + L.num_groups + (L.num_nodes if want_full else 0))
+    T, B = threads_and_chunk(nr, column_cap(FLOW_CHUNK, _scaled_bytes(L) + full_bytes))
     cnt, fo, ro, lc = _backward_outputs(nw, nr, T, want_full, width, sel.size)
     flag = np.zeros(nr, dtype=np.int32)
     bufs = (ws.buffer("GD", (T, L.num_rows, B), np.float64),

@@ -45,19 +45,21 @@ class Workspace:
         self.__init__(state["sizes"])
 
     def buffer(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
-        """This thread's buffer ``name`` of this shape and dtype (zeros when new; one
-        buffer per name is kept, so a new shape drops the old one)."""
+        """This thread's buffer ``name`` of this shape and dtype: a C-contiguous prefix of
+        one flat array per (name, dtype), grown to the largest size asked for (zeros
+        when grown; otherwise whatever the last call left). Queries of different
+        shapes (MPE chunks, then likelihood chunks) reuse it instead of reallocating
+        and touching fresh pages on every switch."""
         cache = getattr(self._tls, "ws", None)
         if cache is None:
             cache = self._tls.ws = {}
-        key = (name, shape, np.dtype(dtype).str)
-        ws = cache.get(key)
-        if ws is None:
-            for k in [k for k in cache if k[0] == name]:
-                del cache[k]
-            ws = np.zeros(shape, dtype=dtype)
-            cache[key] = ws
-        return ws
+        dt = np.dtype(dtype)
+        size = int(np.prod(shape, dtype=np.int64))
+        flat = cache.get((name, dt.str))
+        if flat is None or flat.size < size:
+            flat = np.zeros(max(size, 1), dtype=dt)
+            cache[(name, dt.str)] = flat
+        return flat[:size].reshape(shape)
 
     def scaled(self, T: int, B: int) -> tuple[np.ndarray, ...]:
         """The scaled upward pass's buffers (M, SC, FAC, XT, W32, W64, WI, A, A64, AI) for
