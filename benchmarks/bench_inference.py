@@ -153,6 +153,28 @@ SPNKIT_KEYS = ("ind B=1", "ind B=64", "ind B=1024", "cat B=1", "cat B=64", "cat 
                "MPE ms B=1", "MPE ms/grid B=64", "EM iteration s (2000 grids)")
 
 
+def core_rates(net, X: np.ndarray) -> dict[str, float]:
+    """One-thread log-likelihood rate on each core of this process's affinity, this
+    thread pinned to it in turn: on the shared VMs here a core sometimes runs a third
+    slower than the other, which caps what two threads can give (read the thread
+    ratio beside it)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return {}
+    cpus = sorted(os.sched_getaffinity(0))
+    nthreads = numba.get_num_threads()
+    out = {}
+    try:
+        numba.set_num_threads(1)
+        one = net.copy()
+        for cpu in cpus:
+            os.sched_setaffinity(0, {cpu})
+            out[f"cpu{cpu}"] = median_rate(lambda: one.log_likelihood(X), len(X), 3, 0.1)
+    finally:
+        os.sched_setaffinity(0, cpus)
+        numba.set_num_threads(nthreads)
+    return out
+
+
 def thread_ratio(net, X: np.ndarray, pairs: int) -> tuple[float, float]:
     """(median 1-thread rate, median all-threads / 1-thread ratio) on ``X``.
 
@@ -182,8 +204,6 @@ def thread_ratio(net, X: np.ndarray, pairs: int) -> tuple[float, float]:
 
 def measure_spnkit(reps: int) -> dict[str, float]:
     """The spnkit figures of the table (public API only, so an old tree runs it too)."""
-    import numba
-
     root = build_dgsm_net()
     net = sk.compile(root)
     from torch_spn import to_categorical_leaves
@@ -199,6 +219,7 @@ def measure_spnkit(reps: int) -> dict[str, float]:
     Xm = random_grids(1024, seed=1, missing=0.25)
     out["ind 25% missing B=1024"] = median_rate(lambda: net.log_likelihood(Xm), 1024, reps)
     out["1 thread B=1024"], out["threads / 1 thread B=1024"] = thread_ratio(net, X, 3 * reps)
+    out["per core"] = core_rates(net, X)
     miss = random_grids(64, seed=2, missing=0.25)
     out["MPE ms B=1"] = 1000.0 / median_rate(lambda: net.mpe(miss[:1]), 1, reps)
     out["MPE ms/grid B=64"] = 1000.0 / median_rate(lambda: net.mpe(miss), 64, reps)
@@ -335,7 +356,8 @@ def main() -> None:
     print(f"  cat / ind speed: " + ", ".join(
         f"B={bs} {after[f'cat B={bs}'] / after[f'ind B={bs}']:.2f}" for bs in (1, 64, 1024)))
     print(f"  {res['numba_threads']} threads / 1 thread at B=1024 (median of alternated pairs): "
-          f"{after['threads / 1 thread B=1024']:.2f}")
+          f"{after['threads / 1 thread B=1024']:.2f}; one thread pinned to each core: "
+          + ", ".join(f"{c} {r:.4g}/s" for c, r in after.get("per core", {}).items()))
     if isinstance(torch_res, dict):
         print(f"torch layered (float32), max |log-lik difference| "
               f"{torch_res['max |torch - spnkit| log-lik']:.2e}:")

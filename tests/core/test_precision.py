@@ -148,7 +148,7 @@ def test_row_chunks_split_evenly_between_threads(monkeypatch, threads, cap):
         T, B = threads_and_chunk(n, cap)
         sizes = [min(B, n - lo) for lo in range(0, n, B)]
         assert T == threads and B <= cap, (n, B)
-        for deal in (lambda t: sizes[t::T], lambda t: sizes[t * len(sizes) // T:
-                                                              (t + 1) * len(sizes) // T]):
+        for deal in (lambda t, s=sizes, T=T: s[t::T],
+                     lambda t, s=sizes, T=T: s[t * len(s) // T:(t + 1) * len(s) // T]):
             work = [sum(deal(t)) for t in range(T)]
             assert max(work) - min(work) <= 16, (n, B, work)

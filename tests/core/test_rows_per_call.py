@@ -30,7 +30,7 @@ def test_split_calls_equal_one_call(net_and_data, monkeypatch, name):
     whole = QUERIES[name](net, X)
     monkeypatch.setattr(queries, "ROWS_PER_CALL", 7)
     split = QUERIES[name](net, X)
-    if name.endswith("counts") or name.endswith("e_step"):
+    if name.endswith(("counts", "e_step")):
         # sums over rows: the order of additions differs
         np.testing.assert_allclose(split, whole, rtol=1e-12, atol=1e-12)
     else:

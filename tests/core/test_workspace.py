@@ -5,7 +5,7 @@ import numpy as np
 import spnkit as sk
 import spnkit.queries as Q
 from spnkit.testing import random_evidence
-from spnkit.workspace import Workspace, WorkSizes
+from spnkit.workspace import WorkSizes, Workspace
 
 from .test_row_path import cross_net
 
