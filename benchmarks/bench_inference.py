@@ -175,31 +175,44 @@ def core_rates(net, X: np.ndarray) -> dict[str, float]:
     return out
 
 
-def thread_ratio(net, X: np.ndarray, pairs: int) -> tuple[float, float]:
-    """(median 1-thread rate, median all-threads / 1-thread ratio) on ``X``.
+def paired(fa, fb, pairs: int, setup_a=None, setup_b=None) -> tuple[float, float, float]:
+    """(median seconds per call of ``fa``, of ``fb``, median of t_a / t_b), ``fa`` and
+    ``fb`` timed in turn ``pairs`` times and each ratio taken within one such pair.
 
-    One call on one thread and one on all threads, alternated ``pairs`` times, each
-    ratio from one such pair: a ratio of two rates measured minutes apart also
-    measures how the machine changed in between (on the 2-core VMs here, single runs
-    gave "1.20" and "2.41"). The one-thread calls run on a copy of the network, so
-    neither thread count reallocates its work buffers on every call.
+    A ratio of two rates measured minutes apart also measures how the machine changed
+    in between: on the 2-core VMs here, single runs gave thread ratios of "1.20" and
+    "2.41", and Categorical/indicator ratios of 0.69 and 1.42 for the same work.
+    ``setup_a``/``setup_b`` run (untimed) before each timing (e.g. the thread count).
     """
+    fa()
+    fb()
+    ta, tb, ratios = [], [], []
+    for _ in range(pairs):
+        if setup_a:
+            setup_a()
+        a = seconds_per_call(fa, 0.1, CLOCK)
+        if setup_b:
+            setup_b()
+        b = seconds_per_call(fb, 0.1, CLOCK)
+        ta.append(a)
+        tb.append(b)
+        ratios.append(a / b)
+    return statistics.median(ta), statistics.median(tb), statistics.median(ratios)
+
+
+def thread_ratio(net, X: np.ndarray, pairs: int) -> tuple[float, float]:
+    """(median 1-thread rate, median all-threads / 1-thread speed ratio) on ``X``, by
+    :func:`paired`. The one-thread calls run on a copy of the network, so neither
+    thread count reallocates its work buffers on every call."""
     nthreads = numba.get_num_threads()
     one = net.copy()
-    one.log_likelihood(X)
-    net.log_likelihood(X)
-    rates, ratios = [], []
     try:
-        for _ in range(pairs):
-            numba.set_num_threads(1)
-            t1 = seconds_per_call(lambda: one.log_likelihood(X), 0.1, CLOCK)
-            numba.set_num_threads(nthreads)
-            tn = seconds_per_call(lambda: net.log_likelihood(X), 0.1, CLOCK)
-            rates.append(len(X) / t1)
-            ratios.append(t1 / tn)
+        t1, _, ratio = paired(lambda: one.log_likelihood(X), lambda: net.log_likelihood(X),
+                              pairs, lambda: numba.set_num_threads(1),
+                              lambda: numba.set_num_threads(nthreads))
     finally:
         numba.set_num_threads(nthreads)
-    return statistics.median(rates), statistics.median(ratios)
+    return len(X) / t1, ratio
 
 
 def measure_spnkit(reps: int) -> dict[str, float]:
@@ -216,6 +229,10 @@ def measure_spnkit(reps: int) -> dict[str, float]:
             xb = X[:bs]
             out[f"{tag} B={bs}"] = median_rate(lambda xb=xb, nt=nt: nt.log_likelihood(xb), bs,
                                                reps)
+    for bs in (1, 64, 1024):  # the speed ratio from alternated pairs (see paired)
+        xb = X[:bs]
+        out[f"cat / ind B={bs}"] = paired(lambda xb=xb: net.log_likelihood(xb),
+                                          lambda xb=xb: cnet.log_likelihood(xb), reps)[2]
     Xm = random_grids(1024, seed=1, missing=0.25)
     out["ind 25% missing B=1024"] = median_rate(lambda: net.log_likelihood(Xm), 1024, reps)
     out["1 thread B=1024"], out["threads / 1 thread B=1024"] = thread_ratio(net, X, 3 * reps)
@@ -353,8 +370,8 @@ def main() -> None:
             print(f"  {k:<30} {b:>10.4g} {a:>10.4g} {better:>11.2f}x")
         else:
             print(f"  {k:<30} {a:>10.4g}")
-    print(f"  cat / ind speed: " + ", ".join(
-        f"B={bs} {after[f'cat B={bs}'] / after[f'ind B={bs}']:.2f}" for bs in (1, 64, 1024)))
+    print("  cat / ind speed (median of alternated pairs): " + ", ".join(
+        f"B={bs} {after[f'cat / ind B={bs}']:.2f}" for bs in (1, 64, 1024)))
     print(f"  {res['numba_threads']} threads / 1 thread at B=1024 (median of alternated pairs): "
           f"{after['threads / 1 thread B=1024']:.2f}; one thread pinned to each core: "
           + ", ".join(f"{c} {r:.4g}/s" for c, r in after.get("per core", {}).items()))
