@@ -1,14 +1,15 @@
 """Inference benchmark on a DGSM-size network (not a test; prints a table).
 
     python benchmarks/bench_inference.py [--quick] [--spflow] [--startup]
-        [--before OLD_SOURCE_TREE] [--json out.json] [--cpu-time]
+        [--before OLD_SOURCE_TREE [--rounds N]] [--json out.json] [--cpu-time]
 
 Side by side in one run: spnkit on the indicator form and on the ``Categorical``-leaf
 form of the network, a plain layered torch implementation of the same network
 (``benchmarks/torch_spn.py``; torch is a benchmark-only extra), SPFlow where
 installed (``--spflow``), and with ``--before DIR`` the same spnkit measurements of
 another source tree (e.g. a checkout of main) run in a subprocess in the same run,
-printed as a before/after table with ratios. Also: MPE ms per grid, one hard-EM
+alternated with this tree's (``--rounds`` times, medians), printed as a before/after
+table with ratios. Also: MPE ms per grid, one hard-EM
 iteration over 2000 grids, 2 threads vs 1 thread, the machine load.
 
 Measures, on the network of ``benchmarks/dgsm_net.py`` (1176 three-state variables,
@@ -280,6 +281,25 @@ def _before(tree: str, reps: int) -> dict[str, float]:
     return _json_of_subprocess(code, env=env, cwd=tree)
 
 
+def _alternated(tree: str, reps: int, rounds: int) -> tuple[dict, dict, list]:
+    """(median before, median after, every round): the old tree and this one measured in
+    turn ``rounds`` times, each in a subprocess, so that both see the same minutes of
+    a machine whose speed drifts (one core at two thirds of the other's speed for a
+    while, then not)."""
+    here = str(HERE.parent)
+    runs = [(_before(tree, reps), _before(here, reps)) for _ in range(rounds)]
+    return _median_of([b for b, _ in runs]), _median_of([a for _, a in runs]), runs
+
+
+def _median_of(results: list[dict]) -> dict:
+    """Key by key median of several ``measure_spnkit`` results (nested dicts too)."""
+    out: dict = {}
+    for k, v in results[0].items():
+        vals = [r[k] for r in results if k in r]
+        out[k] = _median_of(vals) if isinstance(v, dict) else statistics.median(vals)
+    return out
+
+
 def _json_of_subprocess(code: str, **kwargs: Any) -> Any:
     """Run ``python -c code`` and parse the JSON its last output line prints."""
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
@@ -308,6 +328,9 @@ def main() -> None:
     ap.add_argument("--startup", action="store_true",
                     help="also time kernel JIT (cold) and cached start-up in subprocesses")
     ap.add_argument("--before", help="source tree of the old code to measure side by side")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="with --before: before and after measured in turn this many times, "
+                         "each in a subprocess; the table gives the medians (default 3)")
     ap.add_argument("--json", help="also write the results to this JSON file")
     ap.add_argument("--cpu-time", action="store_true",
                     help="rates from process CPU time (single-threaded runs on a shared core)")
@@ -340,8 +363,10 @@ def main() -> None:
         res["startup_cached_s"] = statistics.median(w["total"] for w in warm)
     # torch first, in its own process, while no numba worker thread of this one runs yet
     torch_res = _torch_in_subprocess(reps)
-    before = _before(args.before, reps) if args.before else None
-    after = measure_spnkit(reps)
+    if args.before:
+        before, after, res["rounds"] = _alternated(args.before, reps, max(1, args.rounds))
+    else:
+        before, after = None, measure_spnkit(reps)
     res.update(spnkit=after, before=before, torch=torch_res)
     if args.spflow:
         res["spflow"] = spflow_bench(args.quick)
@@ -360,6 +385,9 @@ def main() -> None:
           f"{res['load_before']}, after {res['load_after']} (other processes share the cores)")
     print("medians; log-likelihood in samples/s (ind = indicator leaves, cat = Categorical "
           "leaves)")
+    if before:
+        print(f"before: {args.before}; before and after alternated {len(res['rounds'])} times, "
+              "each in a subprocess: medians over the rounds")
     hdr = f"  {'':<30} {'before':>10} {'after':>10} {'after/before':>12}"
     print(hdr if before else f"  {'':<30} {'spnkit':>10}")
     for k in SPNKIT_KEYS:
