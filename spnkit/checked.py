@@ -61,8 +61,12 @@ class CheckedData:
 
 
 def check_rows(L: Layout, state_limit: np.ndarray, signature: tuple, X: Any,
-               what: str = "X") -> np.ndarray:
+               what: str = "X", copy: bool = True) -> np.ndarray:
     """``CompiledSPN.check_data``: ``X`` as a checked C-contiguous float64 copy.
+
+    ``copy=False`` (the queries, which never write into their input): a writeable
+    C-contiguous float64 ``X`` is checked and returned as is (at B=1024 on the DGSM
+    network the copy was ~0.5 ms of a 17 ms two-thread ``log_likelihood``).
 
     Raises ``ValueError`` naming the column/row for a wrong shape, NaN in a
     categorical column, non-integer or out-of-range states. A :class:`CheckedData`
@@ -92,14 +96,15 @@ def check_rows(L: Layout, state_limit: np.ndarray, signature: tuple, X: Any,
         Xf = A  # converted in place below
     else:
         A = np.ascontiguousarray(A)
-        Xf = np.empty(A.shape, dtype=np.float64)
+        in_place = not copy and A.dtype == np.float64 and A.flags.writeable
+        Xf = A if in_place else np.empty(A.shape, dtype=np.float64)
     # one pass: convert and check the categorical states (row blocks on the
     # query threads for large inputs)
     big = A.size >= _PARALLEL_CHECK_MIN and _numba_config.num_threads() > 1
     T = min(_numba_config.num_threads(), A.shape[0]) if big else 1
     bad = np.zeros(max(T, 1), dtype=np.uint8)
     if A.shape[0]:
-        _threads.run(to_float_checked, T, A, state_limit, Xf, bad, T)
+        _threads.run(to_float_checked, T, A, state_limit, Xf, Xf is not A, bad, T)
     if not bad.any():
         return Xf
     _raise_data_error(L, A, Xf, what)

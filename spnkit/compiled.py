@@ -352,6 +352,11 @@ class CompiledSPN:
         """
         return check_rows(self.layout, self._state_limit, self._data_sig, X, what)
 
+    def _rows(self, X: Any, what: str = "X") -> np.ndarray:
+        """:meth:`check_data` for a query, which never writes into its input: float64
+        rows are checked in place, not copied."""
+        return check_rows(self.layout, self._state_limit, self._data_sig, X, what, copy=False)
+
     def leaf_log_values(self, X: np.ndarray, maxmode: bool = False) -> np.ndarray:
         """(n, layout.num_generic) log values of the non-indicator leaves for checked
         data ``X`` (from :meth:`check_data`); column = ``layout.leaf_col[node]``.
@@ -401,7 +406,7 @@ class CompiledSPN:
         (``method="log"``); see "Precision" in the module docstring.
         """
         method = self._check_method(method, dtype)
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         return Q.root_values(self.layout, self.params, self._ws, Xf, False, method)
 
     def node_log_values(self, X: Any, nodes: Any, method: str = "scaled",
@@ -414,14 +419,14 @@ class CompiledSPN:
         """
         method = self._check_method(method, dtype)
         idx = self._check_nodes(nodes)
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         return Q.node_values(self.layout, self.params, self._ws, Xf, idx, method)
 
     def log_max_product(self, X: Any, method: str = "scaled",
                         dtype: str | None = None) -> np.ndarray:
         """log value of the max-product network (sums -> weighted maxima) per row."""
         method = self._check_method(method, dtype)
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         return Q.root_values(self.layout, self.params, self._ws, Xf, True, method)
 
     def mpe(self, X: Any, upward: str = "max", method: str = "scaled",
@@ -437,7 +442,7 @@ class CompiledSPN:
         """
         _check_upward(upward)
         method = self._check_method(method, dtype)
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         L, p, ws = self.layout, self.params, self._ws
         out, leaf_of, val, _ = Q.mpe_pass(L, p, ws, Xf, upward == "max", True, False, method)
         Q.fill_generic(L, p, Xf, out, leaf_of, "mode")
@@ -492,7 +497,7 @@ class CompiledSPN:
         A = np.array(np.asarray(X), dtype=np.float64, copy=True)
         if A.ndim == 2 and A.shape[1] == self.num_vars:
             A[:, var] = -1
-        Xf = self.check_data(A)
+        Xf = self._rows(A)
         n, K = Xf.shape[0], int(self.num_states[var])
         rep = np.repeat(Xf, K, axis=0)
         rep[:, var] = np.tile(np.arange(K), n)
@@ -517,7 +522,7 @@ class CompiledSPN:
         """
         method = self._check_method(method)
         sel = np.arange(self.num_nodes) if nodes is None else self._check_nodes(nodes)
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         _, _, full, _ = Q.backward(self.layout, self.params, self._ws, Xf, sel, False, method)
         return full
 
@@ -538,7 +543,7 @@ class CompiledSPN:
         (``leaves=True``, else None) is (n, layout.num_generic) with P(leaf used | x).
         """
         method = self._check_method(method)
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         ll, counts, _, resp = Q.backward(self.layout, self.params, self._ws, Xf, None,
                                          bool(leaves), method)
         return counts, ll, (resp if leaves else None)
@@ -556,7 +561,7 @@ class CompiledSPN:
         """
         _check_upward(upward)
         self._check_method(method)
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         _, _, val, counts = Q.mpe_pass(self.layout, self.params, self._ws, Xf, upward == "max",
                                        bool(weighted), True, method, fill=False)
         return counts, float(val.sum())
@@ -571,7 +576,7 @@ class CompiledSPN:
         reaches that leaf column.
         """
         _check_upward(upward)
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         _, leaf_of, val, counts = Q.mpe_pass(self.layout, self.params, self._ws, Xf,
                                              upward == "max", bool(weighted), True, "scaled",
                                              fill=bool(leaves))
@@ -587,7 +592,7 @@ class CompiledSPN:
         ``suff_stats(values, resp, params)`` (rows = leaves in the order of
         ``net.leaf_types[kind]["nodes"]``).
         """
-        Xf = self.check_data(X)
+        Xf = self._rows(X)
         L, p = self.layout, self.params
         if soft:
             ll, _, _, resp = Q.backward(L, p, self._ws, Xf, None, True)

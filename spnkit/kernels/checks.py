@@ -10,30 +10,31 @@ reports that there is one; the caller then finds and words the error.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._numba_config import njit_serial
 
 
-def _to_float_checked(A, limit, out, bad, T, t0, t1):
-    """``out[i] = A[i]`` as float64 for the rows of threads ``t0..t1-1`` of ``T`` (thread
+def _to_float_checked(A, limit, out, write, bad, T, t0, t1):
+    """``out[i] = A[i]`` as float64 (if ``write``; else only the checks, e.g. on float64
+    rows queried in place) for the rows of threads ``t0..t1-1`` of ``T`` (thread
     ``t`` takes the ``t``-th of ``T`` equal row blocks); ``bad[t] = 1`` unless every
     column ``j`` with ``limit[j] >= -1`` holds integer states in ``[-1, limit[j])`` there
     (NaN fails); columns with ``limit[j] < -1`` are not checked (real or unused variables)."""
     n, m = A.shape
     step = -(-n // T)
     for t in range(t0, t1):
-        ok = True
+        acc = 0
         for i in range(t * step, min(n, (t + 1) * step)):
             for j in range(m):
                 x = np.float64(A[i, j])
-                out[i, j] = x
+                if write:
+                    out[i, j] = x
                 k = limit[j]
-                if k >= -1:
-                    ok = ok and (x >= -1.0) and (x < k) and (x == math.floor(x))
-        bad[t] = 0 if ok else 1
+                # branch-free, so that it vectorises (NaN fails x == floor(x))
+                fail = (x < -1.0) | (x >= k) | (x != np.floor(x))
+                acc |= np.int64(fail & (k >= -1))
+        bad[t] = 1 if acc else 0
 
 
 #: run on ``spnkit._threads`` (not numba's ``prange``: a numba thread pool left spinning

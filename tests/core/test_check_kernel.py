@@ -65,15 +65,19 @@ def test_kernel_flags_any_bad_entry(T):
     A = rng.integers(-1, 3, (n, m)).astype(np.float64)
     A[:, -1] = np.nan
 
-    def ok(B, out):
+    def ok(B, out, write=True):
         bad = np.zeros(T, dtype=np.uint8)
-        _threads.run(to_float_checked, T, B, limit, out, bad, T)
+        _threads.run(to_float_checked, T, B, limit, out, write, bad, T)
         return not bad.any()
 
     out = np.empty_like(A)
     assert ok(A, out)
     np.testing.assert_array_equal(out, A)
+    untouched = np.full_like(A, 7.0)
+    assert ok(A, untouched, write=False)  # checks only (rows queried in place)
+    assert (untouched == 7.0).all()
     for r, c, v in [(0, 0, 3.0), (n - 1, m - 2, -1.5), (1234, 7, np.nan), (2999, 0, -2.0)]:
         B = A.copy()
         B[r, c] = v
         assert not ok(B, np.empty_like(B))
+        assert not ok(B, B, write=False)

@@ -386,3 +386,29 @@ def test_arrays_in_any_topological_order_are_laid_out_like_compile():
         assert net.node_names == ref.node_names
         X = random_evidence(root, rng, 40, p_missing=0.3)
         np.testing.assert_allclose(net.log_likelihood(X), ref.log_likelihood(X), rtol=1e-13)
+
+
+@pytest.mark.parametrize("name", sorted(QUERIES))
+def test_queries_read_float64_rows_in_place_and_never_write_them(net_and_data, name):
+    """A writeable C-contiguous float64 input is checked in place, not copied: every
+    query leaves it bit for bit as it was and answers as for the same rows in int32
+    (which are converted into a copy)."""
+    net, X = net_and_data
+    Xi = np.where(np.isnan(X), -1, X).astype(np.int32)
+    Xf = Xi.astype(np.float64)
+    before = Xf.copy()
+    got = QUERIES[name](net, Xf)
+    assert np.array_equal(Xf, before)
+    np.testing.assert_array_equal(got, QUERIES[name](net, Xi))
+
+
+def test_bad_float64_rows_in_place_are_refused_naming_the_entry(net_and_data):
+    net, X = net_and_data
+    from spnkit.build import VAR_CATEGORICAL
+
+    var = int(np.flatnonzero(net.var_kinds == VAR_CATEGORICAL)[0])
+    bad = np.where(np.isnan(X), -1, X).astype(np.float64)
+    bad[5, var] = 2.5
+    with pytest.raises(ValueError, match=r"row 5") as err:
+        net.log_likelihood(bad)
+    assert "2.5" in str(err.value) and str(var) in str(err.value)
