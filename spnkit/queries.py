@@ -46,8 +46,10 @@ SCALED_CHUNK = 256
 #: buffers on every call; it now keeps them, see Workspace.buffer.)
 FLOW_CHUNK = 256
 #: one thread's chunk buffers stay under this many bytes: a network with more buffer
-#: rows gets narrower chunks (at least 16 columns), not proportionally more memory
-#: (DGSM network: ~100 kB per column of a flow chunk, so 256 columns fit)
+#: rows gets narrower chunks (at least 16 columns), not proportionally more memory.
+#: DGSM network, bytes per column: 106 kB upward, 145 kB MPE, 241 kB flows, so 256
+#: columns fit (59 MB per thread for flows); derivatives of every node (677 kB per
+#: column) get 96 columns
 WORK_BYTES = 64 << 20
 #: the float64 log-space path
 LOG_CHUNK = 16
