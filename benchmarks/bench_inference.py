@@ -185,8 +185,10 @@ def paired(fa, fb, pairs: int, setup_a=None, setup_b=None) -> tuple[float, float
     "2.41", and Categorical/indicator ratios of 0.69 and 1.42 for the same work.
     ``setup_a``/``setup_b`` run (untimed) before each timing (e.g. the thread count).
     """
-    fa()
-    fb()
+    for setup, f in ((setup_a, fa), (setup_b, fb)):  # warm-up, in each call's setting
+        if setup:
+            setup()
+        f()
     ta, tb, ratios = [], [], []
     for _ in range(pairs):
         if setup_a:
