@@ -118,7 +118,8 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
 
     Workspace rows: W32 = (2 scratch rows, gmax, product scratch of length >= max(nb, max fan-in));
     W64[0] = s* of a sum group (the running product of a tracked product);
-    WI = (argmax, flag, exponent bits); A = (block accumulators, block best);
+    WI = (unused, flag, exponent bits); A = (block accumulators, the block's largest
+    terms as int32 bit patterns);
     AI = block choices (2, max block, B). One row (``nb == 1``) runs
     :func:`spnkit.kernels.row.scaled_up_row` with the row plan ``rplan``.
 

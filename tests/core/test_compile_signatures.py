@@ -18,7 +18,7 @@ from pathlib import Path
 import spnkit
 
 BIG = {"scaled_up_chunk", "scaled_up_row", "tracked_product", "gated_zero_scale",
-       "_track_pair", "_track_row", "_track_weighted"}
+       "_track_pair", "_track_row"}
 
 
 def _literal_calls(source: str) -> list[tuple[int, str]]:
