@@ -16,8 +16,11 @@ __all__ = ["CheckedData", "check_rows"]
 
 #: input dtypes ``check_rows`` converts and checks in one pass (others: a float64 copy first)
 _CHECK_DTYPES = tuple(np.dtype(t) for t in (np.int64, np.int32, np.float64, np.float32))
-#: inputs with at least this many entries are checked in parallel
-_PARALLEL_CHECK_MIN = 1 << 16
+#: inputs with at least this many entries are checked in parallel. Waking the second
+#: thread costs ~0.14 ms on the 2-core test machine: DGSM rows (1176 entries), 64 rows
+#: 0.117 ms serial against 0.255 ms on 2 threads, 256 rows equal (0.39 ms), 1024 rows
+#: 1.5 against 1.1 ms
+_PARALLEL_CHECK_MIN = 1 << 19
 
 
 class CheckedData:

@@ -61,6 +61,7 @@ from .scaling import (
     LONG_PRODUCT,
     SCALE_ZERO,
     TRACK_EVERY,
+    fma32,
     gated_zero_scale,
     tracked_product,
 )
@@ -317,17 +318,17 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                         # edge by edge, the order weight_sums mirrors
                                         x = M[a0, b] * M[a1, b]
                                         y = M[b0, b] * M[b1, b]
-                                        A0[k4, b] = A0[k4, b] + wa0 * x + wb0 * y
-                                        A0[k4 + 1, b] = A0[k4 + 1, b] + wa1 * x + wb1 * y
-                                        A0[k4 + 2, b] = A0[k4 + 2, b] + wa2 * x + wb2 * y
-                                        A0[k4 + 3, b] = A0[k4 + 3, b] + wa3 * x + wb3 * y
+                                        A0[k4, b] = fma32(wb0, y, fma32(wa0, x, A0[k4, b]))
+                                        A0[k4 + 1, b] = fma32(wb1, y, fma32(wa1, x, A0[k4 + 1, b]))
+                                        A0[k4 + 2, b] = fma32(wb2, y, fma32(wa2, x, A0[k4 + 2, b]))
+                                        A0[k4 + 3, b] = fma32(wb3, y, fma32(wa3, x, A0[k4 + 3, b]))
                                     k4 += 4
                                 for k in range(k4, K):
                                     wa0 = wlin[e0 + k * C + j]
                                     wb0 = wlin[e0 + k * C + j + 1]
                                     for b in range(nb):
-                                        A0[k, b] = A0[k, b] + wa0 * (M[a0, b] * M[a1, b]) \
-                                            + wb0 * (M[b0, b] * M[b1, b])
+                                        A0[k, b] = fma32(wb0, M[b0, b] * M[b1, b],
+                                                         fma32(wa0, M[a0, b] * M[a1, b], A0[k, b]))
                                 j += 2
                                 continue
                         # the child row: a stored row, or a virtual product of stored rows
@@ -423,17 +424,17 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 # product of two stored rows computed inside the accumulation
                                 for b in range(nb):
                                     x = M[c0, b] * M[c1, b]
-                                    A0[k4, b] += w0 * x
-                                    A0[k4 + 1, b] += w1 * x
-                                    A0[k4 + 2, b] += w2 * x
-                                    A0[k4 + 3, b] += w3 * x
+                                    A0[k4, b] = fma32(w0, x, A0[k4, b])
+                                    A0[k4 + 1, b] = fma32(w1, x, A0[k4 + 1, b])
+                                    A0[k4 + 2, b] = fma32(w2, x, A0[k4 + 2, b])
+                                    A0[k4 + 3, b] = fma32(w3, x, A0[k4 + 3, b])
                             else:
                                 for b in range(nb):
                                     x = prow[b]
-                                    A0[k4, b] += w0 * x
-                                    A0[k4 + 1, b] += w1 * x
-                                    A0[k4 + 2, b] += w2 * x
-                                    A0[k4 + 3, b] += w3 * x
+                                    A0[k4, b] = fma32(w0, x, A0[k4, b])
+                                    A0[k4 + 1, b] = fma32(w1, x, A0[k4 + 1, b])
+                                    A0[k4 + 2, b] = fma32(w2, x, A0[k4 + 2, b])
+                                    A0[k4 + 3, b] = fma32(w3, x, A0[k4 + 3, b])
                             k4 += 4
                         if fused:
                             if k4 + 2 <= K:
@@ -441,13 +442,13 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 w1 = wlin[e0 + (k4 + 1) * C + j]
                                 for b in range(nb):
                                     x = M[c0, b] * M[c1, b]
-                                    A0[k4, b] += w0 * x
-                                    A0[k4 + 1, b] += w1 * x
+                                    A0[k4, b] = fma32(w0, x, A0[k4, b])
+                                    A0[k4 + 1, b] = fma32(w1, x, A0[k4 + 1, b])
                                 k4 += 2
                             if k4 < K:
                                 w0 = wlin[e0 + k4 * C + j]
                                 for b in range(nb):
-                                    A0[k4, b] += w0 * (M[c0, b] * M[c1, b])
+                                    A0[k4, b] = fma32(w0, M[c0, b] * M[c1, b], A0[k4, b])
                                 k4 += 1
                         for k in range(k4, K):
                             w = wlin[e0 + k * C + j]
@@ -456,7 +457,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                     BI[k, b] = max(BI[k, b], np.float32(w * prow[b]).view(np.int32))
                             else:
                                 for b in range(nb):
-                                    A0[k, b] += w * prow[b]
+                                    A0[k, b] = fma32(w, prow[b], A0[k, b])
                         j += 1
                 for k in range(K):
                     n = bn0 + k

@@ -7,6 +7,9 @@ import math
 
 import numpy as np
 
+from numba.core import types
+from numba.extending import intrinsic
+
 from .._numba_config import njit_serial
 
 GROUP_UNIT = 0
@@ -30,6 +33,25 @@ FLAG_EXPONENT = 27
 LN2 = math.log(2.0)
 #: sums with more children add float32 partial sums of this many children in float64
 ACC32_MAX_CHILDREN = 16
+
+
+@intrinsic
+def fma32(typingctx, a, b, c):
+    """``a * b + c`` with one rounding (float32 ``llvm.fma``): the sums' edge step.
+
+    Written out rather than left to the compiler: with the ``reassoc`` and
+    ``contract`` flags it may evaluate ``A + wa * x + wb * y`` as ``A + (wa * x + wb *
+    y)``, which is not the order of adds that
+    :func:`spnkit.kernels.scaled.weight_sums` mirrors (a marginalised sum must come
+    out exactly 1)."""
+    if not all(t == types.float32 for t in (a, b, c)):
+        return None
+    sig = types.float32(types.float32, types.float32, types.float32)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
 
 
 @njit_serial

@@ -13,7 +13,10 @@ leaf's column.
 
 Node by node, each node's data (children, the recorded choices of every row) is
 read once per chunk; a walk per row read a cache line per node and row, and was
-most of a hard-EM iteration on the DGSM network.
+most of a hard-EM iteration on the DGSM network. A sum of at most
+``LOCAL_MASK_CHILDREN`` children first gathers its rows into one mask per chosen
+child, then updates each reached child and its count once (a count per row was a
+chain of dependent read-modify-writes on the counts).
 """
 
 from __future__ import annotations
@@ -96,6 +99,19 @@ def _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg
             leaf_of[r0, leaf_var[m]] = leaf_col[m]
 
 
+#: sums with at most this many children are walked with a reach mask per child
+LOCAL_MASK_CHILDREN = 64
+
+
+@njit_serial
+def _popcount(x):
+    """Number of set bits of the uint64 ``x`` (LLVM emits one popcnt)."""
+    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return (x * np.uint64(0x0101010101010101)) >> np.uint64(56)
+
+
 @njit_serial
 def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg, logw, V,
                seed, row0, X, out, leaf_of, R, live, counts_row, sedge, do_counts, fill, c0):
@@ -113,6 +129,8 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
                       V, seed, row0, X, out, leaf_of, R, counts_row, sedge, do_counts, fill, c0)
         return
     one = np.uint64(1)
+    # rows by recorded child of one sum (bit b: row b chose child j)
+    CM = np.zeros(LOCAL_MASK_CHILDREN, dtype=np.uint64)
     for n in range(N):
         R[n] = 0
     root_bits = np.uint64(0)
@@ -136,6 +154,25 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
         var = leaf_var[m]
         # a sum's edges are consecutive sum edges: edge e is sum edge s0 + e
         s0 = sedge[e0] - e0 if (k == 2 and do_counts) else 0
+        C = ptr[m + 1] - e0
+        if V is None and k == 2 and C <= LOCAL_MASK_CHILDREN:
+            # the rows' choices gathered into one mask per child, then one reach update
+            # and one count per chosen child (not one per row: the counts were a chain
+            # of dependent read-modify-writes)
+            for j in range(C):
+                CM[j] = 0
+            while bits != 0:
+                low = bits & (~bits + one)
+                bits ^= low
+                b = _DEBRUIJN_POS[((low * _DEBRUIJN) >> np.uint64(58)) & np.uint64(63)]
+                CM[arg[sp, c0 + b]] |= low
+            for j in range(C):
+                cm = CM[j]
+                if cm != 0:
+                    R[ch[e0 + j]] |= cm
+                    if do_counts:
+                        counts_row[s0 + e0 + j] += np.float64(_popcount(cm))
+            continue
         while bits != 0:
             low = bits & (~bits + one)
             bits ^= low

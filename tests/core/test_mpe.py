@@ -151,12 +151,13 @@ def _named_block_net(rng, k=4):
     return sk.Sum(top, rng.dirichlet(np.ones(k)), name="root")
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_mpe_counts_on_dense_blocks_match_naive_walk(seed):
+@pytest.mark.parametrize("seed,k", [(0, 4), (1, 4), (2, 4), (3, 9)])
+def test_mpe_counts_on_dense_blocks_match_naive_walk(seed, k):
     # batched blocks: the per-block argmax of the unweighted choice, the pair and fused
-    # product paths, and the downward pass over a chunk's rows at once
+    # product paths, and the downward pass over a chunk's rows at once (k = 9: sums of
+    # 81 children, walked row by row, not with walk.LOCAL_MASK_CHILDREN masks)
     rng = np.random.default_rng(seed)
-    root = _named_block_net(rng)
+    root = _named_block_net(rng, k)
     net = sk.compile(root)
     X = rng.integers(0, 3, (70, 6))
     X[rng.random((70, 6)) < 0.05] = -1  # (more missing cells: more exact ties)
