@@ -85,7 +85,8 @@ def _track_row(xr, j, nb, best, arg_in, arg_out):
     jj = np.int32(j)
     for b in range(nb):
         t = np.float32(xr[b]).view(np.int32)
-        arg_out[b] = jj if t > best[b] else arg_in[b]
+        a = arg_in[b]  # (loaded unconditionally: a load under the condition is masked)
+        arg_out[b] = jj if t > best[b] else a
         best[b] = max(best[b], t)
 
 
@@ -97,13 +98,15 @@ def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg_in, arg_out):
     jj = np.int32(j)
     for b in range(nb):
         t = np.float32(M[a0, b] * M[a1, b]).view(np.int32)
-        arg_out[b] = jj if t > best[b] else arg_in[b]
+        a = arg_in[b]
+        arg_out[b] = jj if t > best[b] else a
         best[b] = max(best[b], t)
     if b0 >= 0:
         jj = np.int32(j + 1)
         for b in range(nb):
             t = np.float32(M[b0, b] * M[b1, b]).view(np.int32)
-            arg_in[b] = jj if t > best[b] else arg_out[b]
+            a = arg_out[b]
+            arg_in[b] = jj if t > best[b] else a
             best[b] = max(best[b], t)
 
 
@@ -399,7 +402,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 w = wlin[e0 + k * C + j]
                                 for b in range(nb):
                                     t0 = np.float32(w * prow[b]).view(np.int32)
-                                    AI[1 - p, k, b] = jj if t0 > BI[k, b] else AI[p, k, b]
+                                    # (loaded unconditionally: a load under the
+                                    # condition compiles to a masked load)
+                                    a = AI[p, k, b]
+                                    AI[1 - p, k, b] = jj if t0 > BI[k, b] else a
                                     BI[k, b] = max(BI[k, b], t0)
                             j += 1
                             continue

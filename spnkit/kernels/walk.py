@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from .._numba_config import njit_serial
+from .scaling import prefetch
 
 #: rows of one downward pass (the bits of a uint64 per node)
 MAX_ROWS = 64
@@ -99,6 +100,8 @@ def _walk_one(r0, N, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, arg
             leaf_of[r0, leaf_var[m]] = leaf_col[m]
 
 
+#: the walk asks for a sum's recorded choices this many nodes before it gets there
+PREFETCH_NODES = 24
 #: sums with at most this many children are walked with a reach mask per child
 LOCAL_MASK_CHILDREN = 64
 
@@ -139,6 +142,13 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
             root_bits |= one << np.uint64(b)
     R[N - 1] = root_bits
     for m in range(N - 1, -1, -1):
+        if V is None and m >= PREFETCH_NODES:
+            # the choices of the sum PREFETCH_NODES nodes on: the upward pass wrote them
+            # long ago (its last rows first), so they come from L3 or memory
+            mp = m - PREFETCH_NODES
+            if kind[mp] == 2:
+                for q in range(0, nb, 16):
+                    prefetch(arg, sum_pos[mp], c0 + q)
         bits = R[m]
         if bits == 0:
             continue
