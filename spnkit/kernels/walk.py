@@ -134,6 +134,15 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
     one = np.uint64(1)
     # rows by recorded child of one sum (bit b: row b chose child j)
     CM = np.zeros(LOCAL_MASK_CHILDREN, dtype=np.uint64)
+    # rows whose value of a variable is missing (< 0: the only values an indicator
+    # fills), read row by row from X once, so a reached indicator visits just those
+    nv = X.shape[1]
+    MISS = np.zeros(nv if fill else 1, dtype=np.uint64)
+    if fill:
+        for b in range(nb):
+            bit = one << np.uint64(b)
+            for v in range(nv):
+                MISS[v] |= bit if X[r0 + b, v] < 0.0 else np.uint64(0)
     for n in range(N):
         R[n] = 0
     root_bits = np.uint64(0)
@@ -162,6 +171,8 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
         e0 = ptr[m]
         sp = sum_pos[m]
         var = leaf_var[m]
+        if k == 0:
+            bits &= MISS[var]
         # a sum's edges are consecutive sum edges: edge e is sum edge s0 + e
         s0 = sedge[e0] - e0 if (k == 2 and do_counts) else 0
         C = ptr[m + 1] - e0
@@ -196,7 +207,6 @@ def sweep_down(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
                 if do_counts:
                     counts_row[s0 + e] += 1.0
             elif k == 0:
-                if X[r0 + b, var] < 0.0:
-                    out[r0 + b, var] = leaf_state[m]
+                out[r0 + b, var] = leaf_state[m]
             else:
                 leaf_of[r0 + b, var] = leaf_col[m]
