@@ -284,6 +284,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                 # Passes over the block's children: 0 the sums, 1 the largest term
                 # w_c S_c of every sum (its value in max mode) as a maximum of int32 bit
                 # patterns, with the first child attaining it (the choice by w_c S_c).
+                cur = 0  # per_sum: the row of AI holding the choices so far
                 for pss in range(1 if maxmode else 0, 2 if (per_sum or maxmode) else 1):
                     pair_ok = pss == 0 and not multi
                     j = np.int64(0)  # (not a literal 0: one compilation of the _track_*)
@@ -334,6 +335,61 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                                          fma32(wa0, M[a0, b] * M[a1, b], A0[k, b]))
                                 j += 2
                                 continue
+                        if pss == 1 and per_sum and j + 1 < C:
+                            # two children per loop: their rows into W32[3] and W32[0],
+                            # then each sum takes both terms in turn (first the larger:
+                            # the same choice as child by child), with one load and one
+                            # store of its running choice and largest term per pair
+                            for u in range(2):
+                                cu = ch[e + u]
+                                pr = 3 - 3 * u
+                                ru = mrow[cu]
+                                h = egrp[e + u] if multi else 0
+                                if ru >= 0:
+                                    for b in range(nb):
+                                        W32[pr, b] = M[ru, b]
+                                else:
+                                    f0 = ptr[cu]
+                                    f1 = ptr[cu + 1]
+                                    c0 = erow[f0]
+                                    if f1 - f0 == 2:
+                                        c1 = erow[f0 + 1]
+                                        for b in range(nb):
+                                            W32[pr, b] = M[c0, b] * M[c1, b]
+                                    elif f1 - f0 == 4:
+                                        c1 = erow[f0 + 1]
+                                        c2 = erow[f0 + 2]
+                                        c3 = erow[f0 + 3]
+                                        for b in range(nb):
+                                            W32[pr, b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b])
+                                    else:
+                                        for b in range(nb):
+                                            W32[pr, b] = M[c0, b]
+                                        for f in range(f0 + 1, f1):
+                                            c2 = erow[f]
+                                            for b in range(nb):
+                                                W32[pr, b] *= M[c2, b]
+                                if multi:
+                                    for b in range(nb):
+                                        W32[pr, b] *= FAC[h, b]
+                            p = cur
+                            jj = np.int32(j)
+                            jj1 = np.int32(j + 1)
+                            for k in range(K):
+                                wa = wlin[e0 + k * C + j]
+                                wb = wlin[e0 + k * C + j + 1]
+                                for b in range(nb):
+                                    ai = AI[p, k, b]
+                                    bt = BI[k, b]
+                                    t0 = np.float32(wa * W32[3, b]).view(np.int32)
+                                    ai = jj if t0 > bt else ai
+                                    bt = max(bt, t0)
+                                    t1 = np.float32(wb * W32[0, b]).view(np.int32)
+                                    AI[1 - p, k, b] = jj1 if t1 > bt else ai
+                                    BI[k, b] = max(bt, t1)
+                            cur = 1 - p
+                            j += 2
+                            continue
                         # the child row: a stored row, or a virtual product of stored rows
                         rc = mrow[c]
                         fused = False
@@ -396,7 +452,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                             # (four at a time would not vectorise: too many rows that may
                             # alias); bit patterns of non-negative floats order as their
                             # values; choices from AI[p] into AI[1 - p], see _track_row
-                            p = j & 1
+                            p = cur
                             jj = np.int32(j)
                             for k in range(K):
                                 w = wlin[e0 + k * C + j]
@@ -404,9 +460,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                     t0 = np.float32(w * prow[b]).view(np.int32)
                                     # (loaded unconditionally: a load under the
                                     # condition compiles to a masked load)
-                                    a = AI[p, k, b]
-                                    AI[1 - p, k, b] = jj if t0 > BI[k, b] else a
+                                    ai = AI[p, k, b]
+                                    AI[1 - p, k, b] = jj if t0 > BI[k, b] else ai
                                     BI[k, b] = max(BI[k, b], t0)
+                            cur = 1 - p
                             j += 1
                             continue
                         # four sums at a time: one pass over the child row feeds 4 rows
@@ -493,7 +550,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                         sp = sum_pos[n]
                         ka = k if weighted else 0
                         for b in range(nb):
-                            arg[sp, b] = AI[C & 1, ka, b]
+                            arg[sp, b] = AI[cur if per_sum else C & 1, ka, b]
                 bn0 = bn1
             # renormalise by the power of two just above the group maximum (exact)
             # (branch-free, so that it vectorises)
