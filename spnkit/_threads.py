@@ -2,8 +2,12 @@
 a shared pool of Python threads.
 
 A kernel splits its rows into chunks and works the chunks of threads ``t0..t1-1`` of
-``T`` (thread ``t`` takes chunks ``t, t + T, ...`` with its own work buffers
-``WS[t]``). :func:`run` calls it once per thread, the calling thread taking thread 0,
+``T``, thread ``t`` with its own work buffers ``WS[t]``: the likelihood and MPE /
+hard-EM kernels claim chunks one at a time from a counter of the call
+(``kernels.intrinsics.atomic_add``), so a thread on a faster core takes more of
+them (the cores of a shared machine often run at different speeds); kernels whose
+per-thread sums depend on the split (flows, derivatives) take chunks ``t, t + T,
+...``. :func:`run` calls a kernel once per thread, the calling thread taking thread 0,
 and returns when all are done. The kernels release the GIL, so the threads run in
 parallel.
 

@@ -178,7 +178,7 @@ def root_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, maxmode
             T, B = threads_and_chunk(Xc.shape[0], column_cap(UPWARD_CHUNK, _scaled_bytes(L)))
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
             _threads.run(scaled_ll_kernel, T, Xc, LP, B, *_scaled_pass(L, p),
-                         maxmode, *ws.scaled(T, B), o, flag)
+                         maxmode, *ws.scaled(T, B), o, flag, np.zeros(1, dtype=np.int64))
             redo = np.flatnonzero(flag)
             if redo.size:
                 Xr = Xc[redo]
@@ -312,7 +312,7 @@ def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code)
                  L.leaf_col, L.sum_pos, p.gtab, p.ltab, p.ltab_max, L.sum_edge_of,
                  L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in, L.block_end,
                  L.row_plan, L.edge_group, L.buffer_row, L.edge_row, L.node_grp, V, *sws,
-                 arg, reach, out, leaf_of, val, flag, counts)
+                 arg, reach, out, leaf_of, val, flag, counts, np.zeros(1, dtype=np.int64))
     counts = counts.sum(axis=0)[:nw] if do_counts else None
     if not fill:
         out = leaf_of = None

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._numba_config import njit_serial
+from .intrinsics import atomic_add
 from .logspace import log_up_chunk
 from .scaled import root_log, scaled_up_chunk
 from .walk import MAX_ROWS, sweep_down
@@ -32,23 +33,30 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
                leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, sedge, gkind,
                gstart, gin_ptr, gin,
                bend, rplan, egrp, mrow, erow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
-               WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_R, out, leaf_of, val, out_flag, counts, t0, t1):
+               WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_R, out, leaf_of, val, out_flag, counts,
+               claim, t0, t1):
     """Upward (max or sum) pass with argmax recording, then the downward selection.
+
+    The threads claim chunks one at a time from ``claim[0]`` (an int64 zero at the
+    call), so a thread on a faster core takes more of them: every chunk's results
+    (its rows' completions, integer counts) do not depend on which thread ran it.
 
     ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
     ``out_flag`` is set is skipped (no completion, no counts): redo it with method 1.
     Without ``fill`` (counts only) ``out`` and ``leaf_of`` are not touched (may be dummies).
     """
     n = X.shape[0]
-    T = WS_ARG.shape[0]
     nchunks = (n + B - 1) // B
     root = ptr.shape[0] - 2
     groot = node_grp[root]
-    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
+    for t in range(t0, t1):  # this call's threads (spnkit._threads)
         arg = WS_ARG[t]
         R = WS_R[t]
         live = np.zeros(B, dtype=np.uint8)
-        for ci in range(t, nchunks, T):
+        while True:
+            ci = atomic_add(claim, 0, 1)
+            if ci >= nchunks:
+                break
             r0 = ci * B
             nb = min(B, n - r0)
             if method == 0:

@@ -48,6 +48,7 @@ import numba
 import numpy as np
 
 from .._numba_config import CACHE, njit_serial
+from .intrinsics import atomic_add, fma32
 from .row import scaled_up_row
 from .scaling import (
     ACC32_MAX_CHILDREN,
@@ -61,7 +62,6 @@ from .scaling import (
     LONG_PRODUCT,
     SCALE_ZERO,
     TRACK_EVERY,
-    fma32,
     gated_zero_scale,
     tracked_product,
 )
@@ -605,16 +605,21 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
 def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow, erow,
                      leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                      maxmode, WS_M, WS_SC,
-                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, t0, t1):
-    """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo."""
+                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, claim,
+                     t0, t1):
+    """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo.
+    The threads claim chunks from ``claim[0]`` (an int64 zero at the call), as in
+    :func:`spnkit.kernels.downward._mpe_kernel`."""
     n = X.shape[0]
-    T = WS_M.shape[0]
     nchunks = (n + B - 1) // B
     root = ptr.shape[0] - 2
     groot = node_grp[root]
     dummy = np.zeros((1, 1), dtype=np.int32)
-    for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
-        for ci in range(t, nchunks, T):
+    for t in range(t0, t1):  # this call's threads (spnkit._threads)
+        while True:
+            ci = atomic_add(claim, 0, 1)
+            if ci >= nchunks:
+                break
             r0 = ci * B
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,

@@ -6,9 +6,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from llvmlite import ir
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
 from .._numba_config import njit_serial
 
@@ -33,49 +30,6 @@ FLAG_EXPONENT = 27
 LN2 = math.log(2.0)
 #: sums with more children add float32 partial sums of this many children in float64
 ACC32_MAX_CHILDREN = 16
-
-
-@intrinsic
-def fma32(typingctx, a, b, c):
-    """``a * b + c`` with one rounding (float32 ``llvm.fma``): the sums' edge step.
-
-    Written out rather than left to the compiler: with the ``reassoc`` and
-    ``contract`` flags it may evaluate ``A + wa * x + wb * y`` as ``A + (wa * x + wb *
-    y)``, which is not the order of adds that
-    :func:`spnkit.kernels.scaled.weight_sums` mirrors (a marginalised sum must come
-    out exactly 1)."""
-    if not all(t == types.float32 for t in (a, b, c)):
-        return None
-    sig = types.float32(types.float32, types.float32, types.float32)
-
-    def codegen(context, builder, signature, args):
-        return builder.fma(*args)
-
-    return sig, codegen
-
-
-@intrinsic
-def prefetch(typingctx, arr, i, j):
-    """Ask the CPU to bring ``arr[i, j]``'s cache line in (``llvm.prefetch``, a read
-    kept in every level); no effect on any value."""
-    if not (isinstance(arr, types.Array) and arr.ndim == 2):
-        return None
-    sig = types.void(arr, i, j)
-
-    def codegen(context, builder, signature, args):
-        aryty = signature.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        idx = [context.cast(builder, a, t, types.intp) for a, t in zip(args[1:], signature.args[1:])]
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, idx, wraparound=False)
-        i8p = ir.IntType(8).as_pointer()
-        fn = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(ir.VoidType(), [i8p, ir.IntType(32), ir.IntType(32),
-                                                              ir.IntType(32)]), "llvm.prefetch.p0i8")
-        i32 = ir.IntType(32)
-        builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
-        return context.get_dummy_value()
-
-    return sig, codegen
 
 
 @njit_serial

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from .._numba_config import njit_serial
-from .scaling import prefetch
+from .intrinsics import prefetch
 
 #: rows of one downward pass (the bits of a uint64 per node)
 MAX_ROWS = 64
