@@ -337,9 +337,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 continue
                         if pss == 1 and per_sum and j + 1 < C:
                             # two children per loop: their rows into W32[3] and W32[0],
-                            # then each sum takes both terms in turn (first the larger:
-                            # the same choice as child by child), with one load and one
-                            # store of its running choice and largest term per pair
+                            # then each sum takes both terms in turn (the second wins only
+                            # if strictly larger: the same choice as child by child), with
+                            # one load and one store of its running choice and largest
+                            # term per pair
                             for u in range(2):
                                 cu = ch[e + u]
                                 pr = 3 - 3 * u
