@@ -72,11 +72,13 @@ def _scaled_bytes(L: Layout) -> int:
 def threads_and_chunk(n: int, cap: int) -> tuple[int, int]:
     """(threads, chunk columns): one thread on one core or for one row.
 
-    Every thread gets the same number of chunks, of about equal size: n = 200 rows
-    on 2 threads with ``cap`` 64 are 4 chunks of 50, not 64, 64, 64, 8 (128 rows for
-    one thread, 72 for the other). A size is rounded up to a multiple of 16 (whole
-    float32 vectors) only where that keeps the number of chunks and the last chunk
-    stays within 16 rows of full.
+    The number of chunks is a multiple of the threads, the chunks of about equal
+    size: n = 200 rows on 2 threads with ``cap`` 64 are 4 chunks of 50, not 64, 64,
+    64, 8 (128 rows for one thread, 72 for the other). (The likelihood and MPE
+    kernels then let the threads claim the chunks, so on cores of unequal speed the
+    faster thread takes more; see ``spnkit._threads``.) A size is rounded up to a
+    multiple of 16 (whole float32 vectors) only where that keeps the number of chunks
+    and the last chunk stays within 16 rows of full.
     """
     T = max(1, _numba_config.num_threads())
     if T == 1 or n <= 1:
