@@ -14,12 +14,13 @@ order again gives the identity permutation.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels.scaled import GROUP_PRODUCT, GROUP_TRACKED, LONG_PRODUCT
-from .layout import Layout, row_plan
+from .kernels.scaled import GROUP_PRODUCT, GROUP_TRACKED, GROUP_UNIT, LONG_PRODUCT
+from .layout import Layout, RowMap, row_plan
 from .params import LeafTable, Parameters
 from .structure.nodes import Indicator, Leaf, Node, Product, Sum
 
@@ -38,6 +39,11 @@ __all__ = [
 
 KIND_INDICATOR, KIND_LEAF, KIND_SUM, KIND_PRODUCT = 0, 1, 2, 3
 VAR_UNUSED, VAR_CATEGORICAL, VAR_REAL = 0, 1, 2
+#: variables per indicator group (see _group_layout). DGSM network, likelihood of 1024
+#: grids, one core: one group of all indicators (every indicator row live from the
+#: start: 13.3k buffer rows) 0.0299 s; groups of 16 variables (377 live rows) 0.0271
+#: s, of one variable 0.0279 s (1176 more groups; MPE of 64 grids 1.09x slower than 16)
+INDICATOR_GROUP_VARS = 16
 
 
 @dataclass
@@ -126,16 +132,42 @@ def build(flat: FlatNet) -> tuple[Layout, Parameters, list[str | None]]:
 
 
 def _group_layout(flat: FlatNet) -> tuple[np.ndarray, list[int], list[tuple[int, ...]]]:
-    """Assign scale groups: (group per node, group kinds, input groups per group)."""
+    """Assign scale groups: (group per node, group kinds, input groups per group).
+
+    Indicators are grouped by variable, :data:`INDICATOR_GROUP_VARS` variables per
+    group in the order their indicators are first read (group 0 the first), and a
+    group comes just before the first group reading it: the scaled passes then
+    compute indicator rows shortly before their use and reuse the rows afterwards
+    (``Layout.live``) instead of keeping every indicator's row from the start.
+    """
     kind, ptr, ch = flat.kind.tolist(), flat.child_ptr.tolist(), flat.child_idx.tolist()
     var, scope = flat.leaf_var.tolist(), flat.scope.tolist()
-    key_to_gid: dict[tuple, int] = {("unit",): 0}
-    gkinds: list[int] = [0]
+    key_to_gid: dict[tuple, int] = {}
+    gkinds: list[int] = [GROUP_UNIT]
     gins: list[tuple[int, ...]] = [()]
     gid = [0] * len(kind)
+    var_gid: dict[int, int] = {}
+    unit = [0, 0]  # the indicator group being filled, its variables
+
+    def indicator_group(v: int) -> int:
+        g = var_gid.get(v)
+        if g is None:
+            if unit[1] == INDICATOR_GROUP_VARS:
+                unit[:] = [len(gkinds), 0]
+                gkinds.append(GROUP_UNIT)
+                gins.append(())
+            g = var_gid[v] = unit[0]
+            unit[1] += 1
+        return g
+
     for i, k in enumerate(kind):
         if k == KIND_INDICATOR:
+            if i == len(kind) - 1:  # (a network of one indicator)
+                gid[i] = indicator_group(var[i])
             continue
+        for c in ch[ptr[i]:ptr[i + 1]]:
+            if kind[c] == KIND_INDICATOR:
+                gid[c] = indicator_group(var[c])
         if k == KIND_LEAF:
             key, gk, ins = ("leaf", var[i]), 1, ()
         elif k == KIND_PRODUCT:
@@ -219,7 +251,7 @@ def _layout(flat: FlatNet, node_grp: np.ndarray, gkinds: np.ndarray,
     # compact rows of the scaled buffer: only stored (non-virtual) nodes get one
     mrow = np.full(N, -1, dtype=np.int32)
     mrow[~virt] = np.arange(int((~virt).sum()), dtype=np.int32)
-    erow = mrow[child_idx] if child_idx.size else np.zeros(0, dtype=np.int32)
+    rows_of = _row_maps(kind, ptr, child_idx, node_grp, gkinds, group_ptr, gin_ptr, bend, virt)
     num_vars, var_kinds, num_states = _variables(flat, tables)
     return Layout(
         kind=kind, child_ptr=ptr, child_idx=child_idx, leaf_var=flat.leaf_var,
@@ -229,11 +261,103 @@ def _layout(flat: FlatNet, node_grp: np.ndarray, gkinds: np.ndarray,
         edge_group=egrp, sum_nodes=sum_nodes, sum_pos=sum_pos, sum_edge_pos=sum_edge_pos,
         sum_edge_ptr=sptr, sum_edge_of=sedge, dense_groups=dense, max_dense=max_dense,
         block_end=bend, max_block=max_block, max_fanin=int(deg.max()) if N else 1,
-        buffer_row=mrow, edge_row=erow, num_rows=int((~virt).sum()),
-        row_plan=row_plan(kind, ptr, child_idx, mrow, erow, node_grp, gkinds, group_ptr,
-                          gin_ptr, bend),
+        rows=rows_of(mrow, np.arange(G, dtype=np.int32)),
+        live=rows_of(*_live_rows(ptr, child_idx, node_grp, group_ptr, gin_ptr, gin, virt)),
         num_vars=num_vars, var_kinds=var_kinds, num_states=num_states,
         depth=_depth(ptr, child_idx))
+
+
+def _row_maps(kind, ptr, child_idx, node_grp, gkinds, group_ptr, gin_ptr, bend, virt):
+    """A function of (node rows, group slots) giving their :class:`RowMap`."""
+    def rows_of(mrow: np.ndarray, slot: np.ndarray) -> RowMap:
+        erow = mrow[child_idx] if child_idx.size else np.zeros(0, dtype=np.int32)
+        plan = row_plan(kind, ptr, child_idx, mrow, erow, node_grp, gkinds, group_ptr,
+                        gin_ptr, bend)
+        return RowMap(row=mrow, edge_row=erow, plan=plan, num_rows=int(mrow.max(initial=-1)) + 1,
+                      group_slot=slot, num_slots=int(slot.max(initial=-1)) + 1)
+    return rows_of
+
+
+def _live_rows(ptr: np.ndarray, ch: np.ndarray, grp: np.ndarray, group_ptr: np.ndarray,
+               gin_ptr: np.ndarray, gin: np.ndarray, virt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(node rows, group slots) of ``Layout.live``: the groups in order, each group's
+    stored nodes a block of consecutive rows (first fit) and one scale slot, both
+    reused by a later group once the last group reading them is done.
+
+    A group reads the rows of its children (a product computed on the fly: its
+    factors' rows, read by its parent sums) and the scales of its input groups. The
+    root's row and scale are kept to the end. Nothing is freed within a group, so a
+    kernel may read a group's inputs in any order while it writes the group.
+    """
+    N, G = ptr.shape[0] - 1, group_ptr.shape[0] - 1
+    if N == 0:
+        return np.zeros(0, dtype=np.int32), np.zeros(G, dtype=np.int32)
+    # the last group reading each node's row (plain lists: a loop over every edge)
+    ptr_l, ch_l, grp_l, virt_l = ptr.tolist(), ch.tolist(), grp.tolist(), virt.tolist()
+    last_l = [0] * N
+    for q in range(N - 1, -1, -1):
+        t = last_l[q] if virt_l[q] else grp_l[q]
+        for c in ch_l[ptr_l[q]:ptr_l[q + 1]]:
+            last_l[c] = max(last_l[c], t)
+    last = np.array(last_l, dtype=np.int64)
+    last[N - 1] = G
+    stored = ~virt
+    row_end = np.zeros(G, dtype=np.int64)  # a group's rows are free after this group
+    np.maximum.at(row_end, grp[stored], last[stored])
+    slot_end = np.arange(G, dtype=np.int64)
+    for g in range(G):
+        for h in gin[gin_ptr[g]:gin_ptr[g + 1]].tolist():
+            slot_end[h] = max(slot_end[h], g)
+    slot_end[grp[N - 1]] = G
+    mrow = np.full(N, -1, dtype=np.int32)
+    slot = np.zeros(G, dtype=np.int32)
+    rows, slots = _FirstFit(), _FirstFit()
+    frees: dict[int, list[tuple[_FirstFit, int, int]]] = {}
+    for g in range(G):
+        for pool, start, size in frees.pop(g - 1, ()):
+            pool.free(start, size)
+        n0, n1 = int(group_ptr[g]), int(group_ptr[g + 1])
+        members = np.flatnonzero(stored[n0:n1]) + n0
+        if members.size:
+            r0 = rows.take(members.size)
+            mrow[members] = r0 + np.arange(members.size, dtype=np.int32)
+            frees.setdefault(int(row_end[g]), []).append((rows, r0, members.size))
+        slot[g] = slots.take(1)
+        frees.setdefault(int(slot_end[g]), []).append((slots, int(slot[g]), 1))
+    return mrow, slot
+
+
+class _FirstFit:
+    """Blocks of consecutive rows: the lowest free block that fits, or new rows."""
+
+    def __init__(self) -> None:
+        self.free_blocks: list[list[int]] = []  # [start, size], by start, not adjacent
+        self.top = 0
+
+    def take(self, size: int) -> int:
+        for i, blk in enumerate(self.free_blocks):
+            if blk[1] >= size:
+                start = blk[0]
+                blk[0] += size
+                blk[1] -= size
+                if blk[1] == 0:
+                    del self.free_blocks[i]
+                return start
+        if self.free_blocks and sum(self.free_blocks[-1]) == self.top:
+            start = self.free_blocks.pop()[0]  # grow the free block at the top
+        else:
+            start = self.top
+        self.top = start + size
+        return start
+
+    def free(self, start: int, size: int) -> None:
+        fb = self.free_blocks
+        i = bisect.bisect(fb, [start, size])
+        fb.insert(i, [start, size])
+        if i + 1 < len(fb) and fb[i][0] + fb[i][1] == fb[i + 1][0]:
+            fb[i][1] += fb.pop(i + 1)[1]
+        if i > 0 and fb[i - 1][0] + fb[i - 1][1] == fb[i][0]:
+            fb[i - 1][1] += fb.pop(i)[1]
 
 
 def _dense_groups(ptr: np.ndarray, ch: np.ndarray, gkinds: np.ndarray, group_ptr: np.ndarray,

@@ -142,8 +142,7 @@ class CompiledSPN:
 
     def _new_workspace(self) -> Workspace:
         L = self.layout
-        return Workspace(WorkSizes(num_nodes=L.num_nodes, num_rows=L.num_rows,
-                                   num_groups=L.num_groups, num_vars=L.num_vars,
+        return Workspace(WorkSizes(num_nodes=L.num_nodes, num_vars=L.num_vars,
                                    max_fanin=L.max_fanin, max_block=L.max_block))
 
     @classmethod

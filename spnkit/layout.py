@@ -16,7 +16,39 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["Layout", "row_plan"]
+__all__ = ["Layout", "RowMap", "row_plan"]
+
+
+@dataclass(frozen=True)
+class RowMap:
+    """Where a scaled pass keeps node values and group scales.
+
+    ``row[n]``: the buffer row of node ``n`` (-1: a product computed on the fly by its
+    parent sums); ``edge_row[e]`` = ``row[child_idx[e]]``; ``plan``: the one-row pass's
+    block plans on these rows (see :func:`row_plan`); ``group_slot[g]``: the scale row
+    (and scale-factor row) of group ``g``. The nodes of one group have consecutive rows.
+    """
+
+    row: np.ndarray
+    edge_row: np.ndarray
+    plan: np.ndarray
+    num_rows: int
+    group_slot: np.ndarray
+    num_slots: int
+
+    def __post_init__(self) -> None:
+        _read_only(self)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.__post_init__()
+
+
+def _read_only(obj: object) -> None:
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -57,12 +89,12 @@ class Layout:
     block_end: np.ndarray
     max_block: int
     max_fanin: int
-    #: buffer row of every node in the scaled kernels (-1: a product computed on the fly)
-    buffer_row: np.ndarray
-    edge_row: np.ndarray
-    num_rows: int
-    #: the one-row pass's block plans (see :func:`row_plan`)
-    row_plan: np.ndarray
+    #: the scaled kernels' buffers with a row for every stored node and a scale row for
+    #: every group, kept to the end of the pass (node values, flows and derivatives)
+    rows: RowMap
+    #: the same with rows and scale rows reused once nothing reads them any more (the
+    #: likelihood, max-product, MPE and hard-EM passes)
+    live: RowMap
     #: variables: count, kind per variable (0 unused, 1 categorical, 2 real) and
     #: number of states (-1 for real or unused variables)
     num_vars: int
@@ -72,15 +104,29 @@ class Layout:
     depth: int
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, np.ndarray):
-                v.setflags(write=False)
+        _read_only(self)
 
     def __setstate__(self, state: dict) -> None:
         # (pickle does not keep the read-only flag; the kernels are typed on it)
         self.__dict__.update(state)
         self.__post_init__()
+
+    @property
+    def buffer_row(self) -> np.ndarray:
+        """``rows.row``: the buffer row of every node (-1: a product computed on the fly)."""
+        return self.rows.row
+
+    @property
+    def edge_row(self) -> np.ndarray:
+        return self.rows.edge_row
+
+    @property
+    def num_rows(self) -> int:
+        return self.rows.num_rows
+
+    @property
+    def row_plan(self) -> np.ndarray:
+        return self.rows.plan
 
     @property
     def num_nodes(self) -> int:

@@ -21,7 +21,7 @@ from .kernels.logspace import backward_kernel, log_likelihood_kernel, sample_ker
 from .kernels.nodes import log_nodes_kernel, scaled_nodes_kernel
 from .kernels.scaled import scaled_ll_kernel
 from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
-from .layout import Layout
+from .layout import Layout, RowMap
 from .params import Parameters
 from .workspace import Workspace
 
@@ -64,9 +64,10 @@ def column_cap(cap: int, bytes_per_column: int) -> int:
     return int(min(cap, max(16, fit)))
 
 
-def _scaled_bytes(L: Layout) -> int:
-    """Bytes per column of the scaled pass's buffers (values, scales, factors, data)."""
-    return 4 * L.num_rows + 12 * L.num_groups + 8 * max(L.num_vars, 1)
+def _scaled_bytes(L: Layout, m: RowMap) -> int:
+    """Bytes per column of the scaled pass's buffers (values, scales, factors, data)
+    on the rows ``m`` (``L.rows`` or ``L.live``)."""
+    return 4 * m.num_rows + 12 * m.num_slots + 8 * max(L.num_vars, 1)
 
 
 def threads_and_chunk(n: int, cap: int) -> tuple[int, int]:
@@ -158,11 +159,13 @@ def reached_leaves(L: Layout, leaf_of: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- upward passes
-def _scaled_pass(L: Layout, p: Parameters) -> tuple:
-    """The layout and parameter arrays of the scaled upward pass, in the order the
-    likelihood, node-value and flow kernels take them (after ``X, LP, B``)."""
-    return (L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in, L.block_end, L.row_plan,
-            L.child_ptr, L.child_idx, p.wlin, L.edge_group, L.buffer_row, L.edge_row,
+def _scaled_pass(L: Layout, p: Parameters, m: RowMap) -> tuple:
+    """The layout and parameter arrays of the scaled upward pass on the rows ``m``, in
+    the order the likelihood, node-value and flow kernels take them (after ``X, LP,
+    B``). ``L.live`` (rows reused) for the root value alone, ``L.rows`` where every
+    node's value is read after the pass (node values, flows)."""
+    return (L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in, L.block_end, m.plan,
+            L.child_ptr, L.child_idx, p.wlin, L.edge_group, m.row, m.edge_row, m.group_slot,
             L.leaf_var, L.leaf_state, L.leaf_col, L.sum_pos, p.gtab, p.ltab, p.ltab_max,
             L.node_grp)
 
@@ -177,10 +180,10 @@ def root_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, maxmode
         LP = leaf_lp(L, p, Xc, maxmode, scaled=method == "scaled")
         o = out[s:s + Xc.shape[0]]
         if method == "scaled":
-            T, B = threads_and_chunk(Xc.shape[0], column_cap(UPWARD_CHUNK, _scaled_bytes(L)))
+            T, B = threads_and_chunk(Xc.shape[0], column_cap(UPWARD_CHUNK, _scaled_bytes(L, L.live)))
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
-            _threads.run(scaled_ll_kernel, T, Xc, LP, B, *_scaled_pass(L, p),
-                         maxmode, *ws.scaled(T, B), o, flag, np.zeros(1, dtype=np.int64))
+            _threads.run(scaled_ll_kernel, T, Xc, LP, B, *_scaled_pass(L, p, L.live),
+                         maxmode, *ws.scaled(T, B, L.live), o, flag, np.zeros(1, dtype=np.int64))
             redo = np.flatnonzero(flag)
             if redo.size:
                 Xr = Xc[redo]
@@ -215,10 +218,10 @@ def node_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, idx: np
         LP = leaf_lp(L, p, Xc, False, scaled=method == "scaled")
         o = np.empty((Xc.shape[0], idx.size), dtype=np.float64)
         if method == "scaled":
-            T, B = threads_and_chunk(Xc.shape[0], column_cap(UPWARD_CHUNK, _scaled_bytes(L)))
+            T, B = threads_and_chunk(Xc.shape[0], column_cap(UPWARD_CHUNK, _scaled_bytes(L, L.rows)))
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
-            _threads.run(scaled_nodes_kernel, T, Xc, LP, B, *_scaled_pass(L, p), idx,
-                         *ws.scaled(T, B), o, flag)
+            _threads.run(scaled_nodes_kernel, T, Xc, LP, B, *_scaled_pass(L, p, L.rows), idx,
+                         *ws.scaled(T, B, L.rows), o, flag)
             redo = np.flatnonzero(flag)
             if redo.size:
                 Xr = Xc[redo]
@@ -289,7 +292,7 @@ _LOG_DUMMIES = [(2, np.float32), (2, np.int64), (2, np.float32), (2, np.float64)
 
 def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code):
     nr = Xc.shape[0]
-    cap = column_cap(SCALED_CHUNK, _scaled_bytes(L) + 4 * L.sum_nodes.size)
+    cap = column_cap(SCALED_CHUNK, _scaled_bytes(L, L.live) + 4 * L.sum_nodes.size)
     T, B = threads_and_chunk(nr, cap if method_code == 0 else LOG_CHUNK)
     if fill:
         out = Xc.copy()
@@ -301,7 +304,7 @@ def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code)
     nw = p.weights.size
     counts = np.zeros((T, max(nw, 1) if do_counts else 1), dtype=np.float64)
     if method_code == 0:
-        sws = ws.scaled(T, B)
+        sws = ws.scaled(T, B, L.live)
         V = np.zeros((1, 1, 1))
     else:
         sws = tuple(np.zeros((T,) + (1,) * k, dtype=d) for k, d in _LOG_DUMMIES)
@@ -313,7 +316,8 @@ def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code)
                  L.child_ptr, L.child_idx, p.log_weights, p.wlin, L.leaf_var, L.leaf_state,
                  L.leaf_col, L.sum_pos, p.gtab, p.ltab, p.ltab_max, L.sum_edge_of,
                  L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in, L.block_end,
-                 L.row_plan, L.edge_group, L.buffer_row, L.edge_row, L.node_grp, V, *sws,
+                 L.live.plan, L.edge_group, L.live.row, L.live.edge_row, L.live.group_slot,
+                 L.node_grp, V, *sws,
                  arg, reach, out, leaf_of, val, flag, counts, np.zeros(1, dtype=np.int64))
     counts = counts.sum(axis=0)[:nw] if do_counts else None
     if not fill:
@@ -380,7 +384,7 @@ def _flow_call(L, p, ws, Xc, want_full, width, sel):
     nr, N, nw = Xc.shape[0], L.num_nodes, p.weights.size
     LP = leaf_lp(L, p, Xc, False, scaled=True)
     full_bytes = 8 * (L.num_rows + L.num_groups + (L.num_nodes if want_full else 0))
-    T, B = threads_and_chunk(nr, column_cap(FLOW_CHUNK, _scaled_bytes(L) + full_bytes))
+    T, B = threads_and_chunk(nr, column_cap(FLOW_CHUNK, _scaled_bytes(L, L.rows) + full_bytes))
     cnt, fo, ro, lc = _backward_outputs(nw, nr, T, want_full, width, sel.size)
     flag = np.zeros(nr, dtype=np.int32)
     bufs = (ws.buffer("GD", (T, L.num_rows, B), np.float64),
@@ -388,9 +392,9 @@ def _flow_call(L, p, ws, Xc, want_full, width, sel):
             ws.buffer("FAC64", (T, L.num_groups, B), np.float64),
             ws.buffer("PS", (T, 4, max(L.max_fanin, B)), np.float64),
             ws.buffer("Q", (T, L.max_block, B), np.float64))
-    _threads.run(scaled_flow_kernel, T, Xc, LP, B, *_scaled_pass(L, p),
+    _threads.run(scaled_flow_kernel, T, Xc, LP, B, *_scaled_pass(L, p, L.rows),
                  L.kind, L.sum_edge_of, want_full, sel,
-                 *ws.scaled(T, B), *bufs, fo, cnt, ro, lc, flag)
+                 *ws.scaled(T, B, L.rows), *bufs, fo, cnt, ro, lc, flag)
     counts = cnt.sum(axis=0)[:nw]
     redo = np.flatnonzero(flag)
     if redo.size:

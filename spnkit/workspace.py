@@ -14,14 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .layout import RowMap
+
 
 @dataclass(frozen=True)
 class WorkSizes:
     """The network sizes the buffers depend on."""
 
     num_nodes: int
-    num_rows: int  # buffer rows of the scaled pass (stored nodes)
-    num_groups: int
     num_vars: int
     max_fanin: int
     max_block: int  # sums in the largest dense block
@@ -61,15 +61,17 @@ class Workspace:
             cache[(name, dt.str)] = flat
         return flat[:size].reshape(shape)
 
-    def scaled(self, T: int, B: int) -> tuple[np.ndarray, ...]:
+    def scaled(self, T: int, B: int, rows: RowMap) -> tuple[np.ndarray, ...]:
         """The scaled upward pass's buffers (M, SC, FAC, XT, W32, W64, WI, A, A64, AI) for
-        T threads x B columns (the last tuple is kept: same-size calls cost one lookup)."""
+        T threads x B columns on the rows and scale slots ``rows`` (``Layout.rows`` or
+        ``Layout.live``; the last tuple is kept: same-size calls cost one lookup)."""
+        key = (T, B, rows.num_rows, rows.num_slots)
         last = getattr(self._tls, "scaled_ws", None)
-        if last is not None and last[0] == (T, B):
+        if last is not None and last[0] == key:
             return last[1]
         s = self.sizes
-        G, nv, K = s.num_groups, max(s.num_vars, 1), s.max_block
-        ws = (self.buffer("M", (T, s.num_rows, B), np.float32),
+        G, nv, K = rows.num_slots, max(s.num_vars, 1), s.max_block
+        ws = (self.buffer("M", (T, rows.num_rows, B), np.float32),
               self.buffer("SC", (T, G, B), np.int64),
               self.buffer("FAC", (T, G, B), np.float32),
               self.buffer("XT", (T, nv, B), np.float64),
@@ -82,7 +84,7 @@ class Workspace:
               self.buffer("A64", (T, K, B), np.float64),
               # block choices, two rows per sum (read one, write the other)
               self.buffer("AI", (T, 2, K, B), np.int32))
-        self._tls.scaled_ws = ((T, B), ws)
+        self._tls.scaled_ws = (key, ws)
         return ws
 
     def log_values(self, T: int, B: int, name: str = "V") -> np.ndarray:

@@ -32,7 +32,7 @@ def down_chunk(r0, nb, kind, ptr, ch, leaf_var, leaf_state, leaf_col, sum_pos, a
 def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr, ch, logw, wlin,
                leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, sedge, gkind,
                gstart, gin_ptr, gin,
-               bend, rplan, egrp, mrow, erow, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
+               bend, rplan, egrp, mrow, erow, gslot, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
                WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_R, out, leaf_of, val, out_flag, counts,
                claim, t0, t1):
     """Upward (max or sum) pass with argmax recording, then the downward selection.
@@ -48,7 +48,7 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
     n = X.shape[0]
     nchunks = (n + B - 1) // B
     root = ptr.shape[0] - 2
-    groot = node_grp[root]
+    sroot = gslot[node_grp[root]]
     for t in range(t0, t1):  # this call's threads (spnkit._threads)
         arg = WS_ARG[t]
         R = WS_R[t]
@@ -61,10 +61,10 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
             nb = min(B, n - r0)
             if method == 0:
                 scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch,
-                                wlin, egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos,
+                                wlin, egrp, mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos,
                                 gtab, ltab, ltab_max, maxmode, bool(True), weighted, WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t],
                                 WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], arg)
-                root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, val, WS_WI[t, 1], out_flag)
+                root_log(WS_M[t], WS_SC[t], mrow[root], sroot, nb, r0, val, WS_WI[t, 1], out_flag)
             else:
                 V = WS_V[t]
                 log_up_chunk(X, LP, r0, nb, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col,

@@ -195,7 +195,7 @@ def _block_back(bn0, bn1, ptr, ch, wlin, egrp, mrow, erow, sedge, nb, strict, M,
 
 @njit_serial
 def scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow, erow,
-                      node_grp, sedge, strict, M, SC, Gd, GP, FAC, SCR, Q, cnt, flag):
+                      gslot, node_grp, sedge, strict, M, SC, Gd, GP, FAC, SCR, Q, cnt, flag):
     """Scaled derivatives of the chunk's rows; adds expected edge counts to ``cnt``.
 
     ``Gd[buffer row, b]``: scaled derivative of every stored node; ``GP[node, b]``
@@ -207,7 +207,7 @@ def scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp
     N = ptr.shape[0] - 1
     G = gkind.shape[0]
     root = N - 1
-    groot = node_grp[root]
+    sroot = gslot[node_grp[root]]
     rr = mrow[root]
     for r in range(Gd.shape[0]):
         for b in range(nb):
@@ -219,14 +219,15 @@ def scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp
                     GP[n, b] = 0.0
     for b in range(nb):
         m = np.float64(M[rr, b])
-        if flag[b] == 0 and m > 0.0 and SC[groot, b] > SCALE_ZERO:
+        if flag[b] == 0 and m > 0.0 and SC[sroot, b] > SCALE_ZERO:
             Gd[rr, b] = 1.0 / m
         elif flag[b] == 0:
             flag[b] = 1
     if strict:
         for g in range(G):
+            sl = gslot[g]
             for b in range(nb):
-                if SC[g, b] <= SCALE_ZERO:
+                if SC[sl, b] <= SCALE_ZERO:
                     flag[b] = 1
         for b in range(nb):
             if flag[b] != 0:
@@ -239,8 +240,8 @@ def scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp
             for i in range(gin_ptr[g], gin_ptr[g + 1]):
                 h = gin[i]
                 for b in range(nb):
-                    sg = SC[g, b]
-                    sh = SC[h, b]
+                    sg = SC[gslot[g], b]
+                    sh = SC[gslot[h], b]
                     d = sh - sg
                     if sg <= SCALE_ZERO or sh <= SCALE_ZERO or d < -1074:
                         FAC[h, b] = 0.0
@@ -266,7 +267,7 @@ def scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp
 
 
 @njit_serial
-def _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, GP, flag, full_out, sel):
+def _log_derivatives(nb, r0, mrow, gslot, node_grp, SC, Gd, GP, flag, full_out, sel):
     """``full_out[row, i] = log G_n - SC[g(n)] ln 2`` (= log d log S / d S_n) for the
     selected nodes ``n = sel[i]``."""
     for b in range(nb):
@@ -276,12 +277,12 @@ def _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, GP, flag, full_out, sel):
             n = sel[i]
             r = mrow[n]
             gv = Gd[r, b] if r >= 0 else GP[n, b]
-            full_out[r0 + b, i] = math.log(gv) - SC[node_grp[n], b] * LN2 if gv > 0.0 \
+            full_out[r0 + b, i] = math.log(gv) - SC[gslot[node_grp[n]], b] * LN2 if gv > 0.0 \
                 else -np.inf
 
 
 def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow,
-                        erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
+                        erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
                         node_grp, kind, sedge, want_full, sel, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32,
                         WS_W64, WS_WI, WS_A, WS_A64, WS_AI, WS_G, WS_GP, WS_F64, WS_PS, WS_Q, full_out, counts,
                         leaf_resp, ll, out_flag, t0, t1):
@@ -298,7 +299,7 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr,
     N = ptr.shape[0] - 1
     nchunks = (n + B - 1) // B
     root = N - 1
-    groot = node_grp[root]
+    sroot = gslot[node_grp[root]]
     dummy = np.zeros((1, 1), dtype=np.int32)
     do_leaf = leaf_resp.shape[1] > 0
     for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
@@ -310,18 +311,18 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr,
             r0 = ci * B
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
-                            egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
-                            ltab, ltab_max, bool(False), bool(False), bool(True), M, SC, WS_FAC[t], WS_XT[t],
+                            egrp, mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos,
+                            gtab, ltab, ltab_max, bool(False), bool(False), bool(True), M, SC, WS_FAC[t], WS_XT[t],
                             WS_W32[t], WS_W64[t], WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)
-            root_log(M, SC, mrow[root], groot, nb, r0, ll, flag, out_flag)
+            root_log(M, SC, mrow[root], sroot, nb, r0, ll, flag, out_flag)
             scaled_flow_chunk(nb, gkind, gstart, gin_ptr, gin, bend, ptr, ch, wlin, egrp, mrow,
-                              erow, node_grp, sedge, want_full, M, SC, Gd, WS_GP[t], WS_F64[t],
+                              erow, gslot, node_grp, sedge, want_full, M, SC, Gd, WS_GP[t], WS_F64[t],
                               WS_PS[t],
                               WS_Q[t], counts[t], flag)
             for b in range(nb):
                 out_flag[r0 + b] = flag[b]
             if want_full:
-                _log_derivatives(nb, r0, mrow, node_grp, SC, Gd, WS_GP[t], flag, full_out, sel)
+                _log_derivatives(nb, r0, mrow, gslot, node_grp, SC, Gd, WS_GP[t], flag, full_out, sel)
             if do_leaf:
                 for m in range(N):
                     if kind[m] == 1:

@@ -19,10 +19,10 @@ from .scaled import FLAG_EXPONENT, LN2, SCALE_ZERO, scaled_up_chunk
 
 
 @njit_serial
-def _row_log(M, SC, r, g, b):
-    """(log value, tiny) of buffer row ``r`` in scale group ``g`` at column ``b``."""
+def _row_log(M, SC, r, sg, b):
+    """(log value, tiny) of buffer row ``r`` with scale row ``sg`` at column ``b``."""
     m = M[r, b]
-    s = SC[g, b]
+    s = SC[sg, b]
     e = (np.int32(np.float32(m).view(np.int32)) >> 23) & 0xFF
     if m > 0.0 and s > SCALE_ZERO:
         return math.log(np.float64(m)) + s * LN2, e < FLAG_EXPONENT
@@ -30,7 +30,7 @@ def _row_log(M, SC, r, g, b):
 
 
 def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow, erow,
-                         leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
+                         gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                          nodes, WS_M, WS_SC,
                          WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, t0, t1):
     """``out[row, i]`` = log value of node ``nodes[i]``; ``out_flag`` marks rows to redo."""
@@ -45,8 +45,8 @@ def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
             r0 = ci * B
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
-                            egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
-                            ltab_max, bool(False), bool(False), bool(True), M, SC, WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t], WS_WI[t],
+                            egrp, mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
+                            ltab, ltab_max, bool(False), bool(False), bool(True), M, SC, WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t], WS_WI[t],
                             WS_A[t], WS_A64[t], WS_AI[t], dummy)
             flag = WS_WI[t, 1]
             for b in range(nb):
@@ -55,13 +55,13 @@ def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                     nd = nodes[i]
                     r = mrow[nd]
                     if r >= 0:
-                        v, tiny = _row_log(M, SC, r, node_grp[nd], b)
+                        v, tiny = _row_log(M, SC, r, gslot[node_grp[nd]], b)
                         bad = bad or tiny
                     else:
                         v = 0.0
                         for f in range(ptr[nd], ptr[nd + 1]):
                             c = ch[f]
-                            lv, tiny = _row_log(M, SC, mrow[c], node_grp[c], b)
+                            lv, tiny = _row_log(M, SC, mrow[c], gslot[node_grp[c]], b)
                             bad = bad or tiny
                             v += lv
                     out[r0 + b, i] = v

@@ -34,6 +34,7 @@ from .._numba_config import njit_serial
 from .scaling import (
     ACC32_MAX_CHILDREN,
     FLAG_EXPONENT,
+    GROUP_UNIT,
     LN2,
     SCALE_ZERO,
     gated_zero_scale,
@@ -57,7 +58,7 @@ def _pow2_f32(e):
 
 @njit_serial
 def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp,
-                  mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
+                  mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
                   maxmode, rec, weighted, M, SC, FAC, W32, W64, WI, arg):
     """Upward pass of row ``r0``: column 0 of ``M``, ``SC``, ``FAC``, the flag in
     ``WI[1, 0]`` and, with ``rec``, ``arg[:, 0]`` (the arguments of
@@ -76,14 +77,15 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
         gk = gkind[g]
         n0 = gstart[g]
         n1 = gstart[g + 1]
+        sg = gslot[g]
         if gk == 0:
-            SC[g, 0] = 0
+            SC[sg, 0] = 0
             for n in range(n0, n1):
                 x = X[r0, leaf_var[n]]
                 M[mrow[n], 0] = np.float32(1.0) if (x < 0.0 or x == leaf_state[n]) \
                     else np.float32(0.0)
         elif gk == 1 and gtab[g]:
-            SC[g, 0] = 0
+            SC[sg, 0] = 0
             gm = np.float32(0.0)
             x = X[r0, leaf_var[n0]]
             for n in range(n0, n1):
@@ -99,23 +101,26 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
             for n in range(n0, n1):
                 s = max(s, LP[r0, leaf_col[n]])
             if s == -np.inf:
-                SC[g, 0] = SCALE_ZERO
+                SC[sg, 0] = SCALE_ZERO
                 for n in range(n0, n1):
                     M[mrow[n], 0] = 0.0
             else:
                 si = math.ceil(s / LN2)
-                SC[g, 0] = si
+                SC[sg, 0] = si
                 for n in range(n0, n1):
                     M[mrow[n], 0] = math.exp(LP[r0, leaf_col[n]] - si * LN2)
         elif gk == 4:
-            tracked_product(n0, g, np.int64(1), ptr, erow, mrow, gin_ptr, gin, M, SC, W64[0])
+            tracked_product(n0, g, np.int64(1), ptr, erow, mrow, gin_ptr, gin, gslot, M, SC, W64[0])
         elif gk == 3:
             s = 0
+            gated = False
             for i in range(gin_ptr[g], gin_ptr[g + 1]):
-                s = max(s + SC[gin[i], 0], SCALE_ZERO)
-            SC[g, 0] = s
-            if gin[gin_ptr[g]] == 0:
-                gated_zero_scale(g, n0, n1, np.int64(1), ptr, egrp, erow, M, SC, W32[0], W32[1])
+                s = max(s + SC[gslot[gin[i]], 0], SCALE_ZERO)
+                gated |= gkind[gin[i]] == GROUP_UNIT
+            SC[sg, 0] = s
+            if gated:
+                gated_zero_scale(sg, n0, n1, np.int64(1), ptr, egrp, gkind, erow, M, SC, W32[0],
+                                 W32[1])
             for n in range(n0, n1):
                 rn = mrow[n]
                 if rn >= 0:
@@ -131,13 +136,13 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
             i1 = gin_ptr[g + 1]
             multi = i1 - i0 > 1
             if not multi:
-                ss = SC[gin[i0], 0]
+                ss = SC[gslot[gin[i0]], 0]
             else:
                 ss = SCALE_ZERO
                 for i in range(i0, i1):
-                    ss = max(ss, SC[gin[i], 0])
+                    ss = max(ss, SC[gslot[gin[i]], 0])
                 for i in range(i0, i1):
-                    h = gin[i]
+                    h = gslot[gin[i]]
                     d = SC[h, 0] - ss
                     FAC[h, 0] = _pow2_f32(127 + d) if (d > -126 and SC[h, 0] > SCALE_ZERO) \
                         else np.float32(0.0)
@@ -175,7 +180,7 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
                                     prow[base + t] = a * M[r + t, 0]
                             L *= sz
                         if h >= 0:
-                            fh = FAC[h, 0]
+                            fh = FAC[gslot[h], 0]
                             for t in range(_U0, np.uint64(L)):
                                 prow[ju + t] *= fh
                         j0 += L
@@ -192,7 +197,7 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
                             for f in range(f0 + 1, ptr[c + 1]):
                                 x *= M[erow[f], 0]
                         if multi:
-                            x *= FAC[egrp[e], 0]
+                            x *= FAC[gslot[egrp[e]], 0]
                         prow[j] = x
                 # every sum of the block: one contiguous dot product (or max); with
                 # ``rec`` also the chosen child (a loop of its own: ``rec`` is a plain
@@ -259,7 +264,7 @@ def scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, 
             e = _exponent(gm)
             if e < FLAG_EXPONENT:
                 flag = 1
-            SC[g, 0] = SCALE_ZERO if e == 0 else ss + (e - 126)
+            SC[sg, 0] = SCALE_ZERO if e == 0 else ss + (e - 126)
             f = _pow2_f32(253 - e) if e > 0 else np.float32(0.0)
             for n in range(n0, n1):
                 M[mrow[n], 0] *= f

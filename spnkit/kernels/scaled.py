@@ -4,7 +4,8 @@ Every node value is ``m[node, b] * 2**s[group(node), b]``: ``m`` is a float32 in
 [0, 1] and ``s`` an integer (int64) power-of-two scale per sample shared by a
 *scale group* of nodes chosen at compile time:
 
-- group 0: indicators (scale 0, m in {0, 1});
+- indicators: groups of kind 0 (scale 0, m in {0, 1}), ``build.INDICATOR_GROUP_VARS``
+  variables each, each just before the first group reading it;
 - one group per variable for other leaves (scale = ceil(max log2 value of its leaves));
 - products with the same multiset of child groups share a group whose scale is the
   sum of the child groups' scales;
@@ -29,7 +30,10 @@ weight update in the same order of adds), so a sum of children that are all exac
 members share one child list (dense blocks, as the DGSM generator makes) load each
 child row once for all members. Products whose parents are all sums are never
 stored: the sums compute them on the fly from their children's rows (in cache),
-which removes most of the memory traffic. No transcendental is evaluated per node
+which removes most of the memory traffic. Rows and scales are addressed through a
+:class:`spnkit.layout.RowMap` (``mrow``, ``erow``, ``gslot``): ``Layout.live`` reuses
+a row or scale row once no later group reads it (DGSM network: 377 rows and 26 scale
+rows instead of 13.3k and 3.7k, so a chunk's values stay in L2). No transcendental is evaluated per node
 or edge; one log per sample gives the root's log value.
 
 A sample whose group maximum falls below 2**-100 (possible float32 underflow, or an
@@ -112,7 +116,7 @@ def _track_pair(M, a0, a1, b0, b1, j, nb, best, arg_in, arg_out):
 
 @njit_serial
 def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp,
-                    mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
+                    mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
                     maxmode, rec, weighted, M, SC, FAC, XT, W32, W64, WI, A, A64, AI, arg):
     """Upward pass of rows r0..r0+nb: fills ``M``, ``SC``, flags in ``WI[1]`` (and ``arg``).
 
@@ -133,7 +137,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
     """
     if nb == 1:
         scaled_up_row(X, LP, r0, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp,
-                      mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
+                      mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max,
                       maxmode, rec, weighted, M, SC, FAC, W32, W64, WI, arg)
         return
     G = gkind.shape[0]
@@ -166,9 +170,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
         gk = gkind[g]
         n0 = gstart[g]
         n1 = gstart[g + 1]
+        sg = gslot[g]
         if gk == 0:
             for b in range(nb):
-                SC[g, b] = 0
+                SC[sg, b] = 0
             for n in range(n0, n1):
                 var = leaf_var[n]
                 st = np.float64(leaf_state[n])
@@ -178,7 +183,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                     M[rn, b] = np.float32(1.0) if (x < 0.0 or x == st) else np.float32(0.0)
         elif gk == 1 and gtab[g]:
             for b in range(nb):
-                SC[g, b] = 0
+                SC[sg, b] = 0
                 gmax[b] = 0.0
             var = leaf_var[n0]
             for n in range(n0, n1):
@@ -200,25 +205,27 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                     lp = LP[r0 + b, leaf_col[n]]
                     s = max(s, lp)
                 if s == -np.inf:
-                    SC[g, b] = SCALE_ZERO
+                    SC[sg, b] = SCALE_ZERO
                     for n in range(n0, n1):
                         M[mrow[n], b] = 0.0
                 else:
                     si = math.ceil(s / LN2)
-                    SC[g, b] = si
+                    SC[sg, b] = si
                     for n in range(n0, n1):
                         M[mrow[n], b] = math.exp(LP[r0 + b, leaf_col[n]] - si * LN2)
         elif gk == 4:
-            tracked_product(n0, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, sstar)
+            tracked_product(n0, g, nb, ptr, erow, mrow, gin_ptr, gin, gslot, M, SC, sstar)
         elif gk == 3:
             for b in range(nb):
-                SC[g, b] = 0
+                SC[sg, b] = 0
+            gated = False
             for i in range(gin_ptr[g], gin_ptr[g + 1]):
-                h = gin[i]
+                h = gslot[gin[i]]
+                gated |= gkind[gin[i]] == GROUP_UNIT
                 for b in range(nb):
-                    SC[g, b] = max(SC[g, b] + SC[h, b], SCALE_ZERO)
-            if gin[gin_ptr[g]] == 0:
-                gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, W32[0], W32[1])
+                    SC[sg, b] = max(SC[sg, b] + SC[h, b], SCALE_ZERO)
+            if gated:
+                gated_zero_scale(sg, n0, n1, nb, ptr, egrp, gkind, erow, M, SC, W32[0], W32[1])
             for n in range(n0, n1):
                 rn = mrow[n]
                 if rn >= 0:
@@ -236,18 +243,18 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
             i1 = gin_ptr[g + 1]
             multi = i1 - i0 > 1
             if not multi:
-                h = gin[i0]
+                h = gslot[gin[i0]]
                 for b in range(nb):
                     sstar[b] = SC[h, b]
             else:
                 for b in range(nb):
                     sstar[b] = SCALE_ZERO
                 for i in range(i0, i1):
-                    h = gin[i]
+                    h = gslot[gin[i]]
                     for b in range(nb):
                         sstar[b] = max(sstar[b], SC[h, b])
                 for i in range(i0, i1):
-                    h = gin[i]
+                    h = gslot[gin[i]]
                     for b in range(nb):
                         d = SC[h, b] - sstar[b]
                         ok = d > -126 and SC[h, b] > SCALE_ZERO
@@ -345,7 +352,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 cu = ch[e + u]
                                 pr = 3 - 3 * u
                                 ru = mrow[cu]
-                                h = egrp[e + u] if multi else 0
+                                h = gslot[egrp[e + u]] if multi else 0
                                 if ru >= 0:
                                     for b in range(nb):
                                         W32[pr, b] = M[ru, b]
@@ -398,7 +405,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                         # atomic incref + decref per child, ~10 % of the pass)
                         if rc >= 0:
                             if multi:
-                                h = egrp[e]
+                                h = gslot[egrp[e]]
                                 for b in range(nb):
                                     prow[b] = M[rc, b] * FAC[h, b]
                             else:
@@ -413,7 +420,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 fused = True
                             elif f1 - f0 == 2:
                                 if multi:
-                                    h = egrp[e]
+                                    h = gslot[egrp[e]]
                                     for b in range(nb):
                                         prow[b] = M[c0, b] * M[c1, b] * FAC[h, b]
                                 else:
@@ -423,7 +430,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                 c2 = erow[f0 + 2]
                                 c3 = erow[f0 + 3]
                                 if multi:
-                                    h = egrp[e]
+                                    h = gslot[egrp[e]]
                                     for b in range(nb):
                                         prow[b] = (M[c0, b] * M[c1, b]) * (M[c2, b] * M[c3, b]) \
                                             * FAC[h, b]
@@ -438,7 +445,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                                     for b in range(nb):
                                         prow[b] *= M[c2, b]
                                 if multi:
-                                    h = egrp[e]
+                                    h = gslot[egrp[e]]
                                     for b in range(nb):
                                         prow[b] *= FAC[h, b]
                         if shared:
@@ -558,7 +565,7 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
             for b in range(nb):
                 e = (gbits[b] >> 23) & 0xFF
                 flag[b] |= np.int32(e < FLAG_EXPONENT)
-                SC[g, b] = SCALE_ZERO if e == 0 else sstar[b] + (e - 126)
+                SC[sg, b] = SCALE_ZERO if e == 0 else sstar[b] + (e - 126)
                 fbits[b] = 0 if e == 0 else (253 - e) << 23
             for n in range(n0, n1):
                 rn = mrow[n]
@@ -592,10 +599,10 @@ def weight_sums(ptr, kind, wlin):
 
 
 @njit_serial
-def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
+def root_log(M, SC, rroot, sroot, nb, r0, out, flag, out_flag):
     for b in range(nb):
         m = M[rroot, b]
-        s = SC[groot, b]
+        s = SC[sroot, b]
         if m > 0.0 and s > SCALE_ZERO:
             out[r0 + b] = math.log(np.float64(m)) + s * LN2
         else:
@@ -604,7 +611,7 @@ def root_log(M, SC, rroot, groot, nb, r0, out, flag, out_flag):
 
 
 def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow, erow,
-                     leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
+                     gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                      maxmode, WS_M, WS_SC,
                      WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, claim,
                      t0, t1):
@@ -614,7 +621,7 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
     n = X.shape[0]
     nchunks = (n + B - 1) // B
     root = ptr.shape[0] - 2
-    groot = node_grp[root]
+    sroot = gslot[node_grp[root]]
     dummy = np.zeros((1, 1), dtype=np.int32)
     for t in range(t0, t1):  # this call's threads (spnkit._threads)
         while True:
@@ -624,10 +631,10 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
             r0 = ci * B
             nb = min(B, n - r0)
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
-                            egrp, mrow, erow, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab,
-                            ltab_max, maxmode, bool(False), bool(True), WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
+                            egrp, mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
+                            ltab, ltab_max, maxmode, bool(False), bool(True), WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],
                             WS_WI[t], WS_A[t], WS_A64[t], WS_AI[t], dummy)
-            root_log(WS_M[t], WS_SC[t], mrow[root], groot, nb, r0, out, WS_WI[t, 1], out_flag)
+            root_log(WS_M[t], WS_SC[t], mrow[root], sroot, nb, r0, out, WS_WI[t, 1], out_flag)
 
 
 scaled_ll_kernel = njit_serial(_scaled_ll_kernel)

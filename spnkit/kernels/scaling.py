@@ -33,19 +33,20 @@ ACC32_MAX_CHILDREN = 16
 
 
 @njit_serial
-def tracked_product(n, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, PI):
+def tracked_product(n, g, nb, ptr, erow, mrow, gin_ptr, gin, gslot, M, SC, PI):
     """Product node ``n``, alone in group ``g`` (kind 4): ``M[row(n)]`` in [0.5, 1] and
-    ``SC[g]`` = the child groups' scales + the product's own exponent.
+    its scale (row ``gslot[g]`` of ``SC``) = the child groups' scales + the product's own
+    exponent.
 
     The running product is float64 (``PI``: an int64 row viewed as float64); every
-    ``TRACK_EVERY`` factors its exponent bits move into ``SC[g]`` and it is set back
+    ``TRACK_EVERY`` factors its exponent bits move into the scale and it is set back
     to [0.5, 1) (exact). A zero product gets ``SCALE_ZERO`` and 0.
     """
-    sc = SC[g]
+    sc = SC[gslot[g]]
     for b in range(nb):
         sc[b] = 0
     for i in range(gin_ptr[g], gin_ptr[g + 1]):
-        h = gin[i]
+        h = gslot[gin[i]]
         for b in range(nb):
             sc[b] = max(sc[b] + SC[h, b], SCALE_ZERO)
     pf = PI.view(np.float64)
@@ -75,9 +76,10 @@ def tracked_product(n, g, nb, ptr, erow, mrow, gin_ptr, gin, M, SC, PI):
 
 
 @njit_serial
-def gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, live, anyl):
-    """Product group ``g`` (nodes n0..n1) with indicator factors: ``SC[g] = SCALE_ZERO``
-    on the rows where an indicator factor of every member is 0.
+def gated_zero_scale(sg, n0, n1, nb, ptr, egrp, gkind, erow, M, SC, live, anyl):
+    """Product group of nodes n0..n1 with indicator factors (an input group of kind
+    ``GROUP_UNIT``), scale row ``sg``: ``SC[sg] = SCALE_ZERO`` on the rows where an
+    indicator factor of every member is 0.
 
     Such a group (e.g. ``[Y=c] * P(x | c)`` per class) is exactly 0 there; with its
     (large) scale it would set the scale of its parent sums and push their live
@@ -89,7 +91,7 @@ def gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, live, anyl):
         for b in range(nb):
             live[b] = 1.0
         for e in range(ptr[n], ptr[n + 1]):
-            if egrp[e] == 0:
+            if gkind[egrp[e]] == GROUP_UNIT:
                 rc = erow[e]
                 for b in range(nb):
                     live[b] *= M[rc, b]
@@ -97,4 +99,4 @@ def gated_zero_scale(g, n0, n1, nb, ptr, egrp, erow, M, SC, live, anyl):
             anyl[b] = max(anyl[b], live[b])
     for b in range(nb):
         if anyl[b] == 0.0:
-            SC[g, b] = SCALE_ZERO
+            SC[sg, b] = SCALE_ZERO

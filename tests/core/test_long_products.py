@@ -5,7 +5,7 @@ cell of a grid, as the DGSM mixture network has) is far below float32 range; the
 scaled kernels track its exponent in its own scale group (``kernels.scaled``,
 group kind 4). Truth is independent of the kernels: float64 sums of logs in numpy
 for the mixtures, the naive evaluator of :mod:`spnkit.testing` for the small
-networks. The ``no_redo`` fixture fails a test as soon as one row is sent to the
+networks. The ``no_redo`` fixture (conftest) fails a test as soon as one row is sent to the
 float64 log-space path, so the scaled kernels are what is tested.
 """
 
@@ -14,46 +14,12 @@ import pytest
 from scipy.special import logsumexp
 
 import spnkit as sk
-from spnkit import queries
 from spnkit.kernels.scaled import LONG_PRODUCT
 from spnkit.testing import naive_edge_posteriors, naive_log_likelihood
 
 from .test_precision import _check
 
 STATES = 3
-
-
-@pytest.fixture
-def no_redo(monkeypatch):
-    """``no_redo(net)``: fail if any row of a query on ``net`` is redone on the float64
-    log-space path (other networks, e.g. references, are not watched)."""
-    watched: set[int] = set()
-
-    # the query code (spnkit.queries) takes the network's layout first
-    def refuse(name, orig):
-        def f(L, p, ws, Xc, *a, **k):
-            assert id(L) not in watched, \
-                f"{name}: {Xc.shape[0]} rows redone on the log-space path"
-            return orig(L, p, ws, Xc, *a, **k)
-        return f
-
-    for name in ("log_root", "log_nodes", "_log_backward_call"):
-        monkeypatch.setattr(queries, name, refuse(name, getattr(queries, name)))
-    mpe_call = queries._mpe_call
-
-    def mpe(L, p, ws, Xc, *a):
-        # (the last argument is the path: 0 scaled, 1 the log-space redo)
-        assert a[-1] == 0 or id(L) not in watched, \
-            f"_mpe_call: {Xc.shape[0]} rows redone on the log-space path"
-        return mpe_call(L, p, ws, Xc, *a)
-
-    monkeypatch.setattr(queries, "_mpe_call", mpe)
-
-    def watch(net):
-        watched.add(id(net.layout))
-        return net
-
-    return watch
 
 
 def _mixture(rng, cells, comps, classes=None):

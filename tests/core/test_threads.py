@@ -98,14 +98,14 @@ def test_workspace_is_per_thread_and_per_copy(net_and_data):
 
     net, data = net_and_data
     net.log_likelihood(data[2])
-    ws = net.workspace
-    mine = ws.scaled(1, 70)[0]
-    assert ws.scaled(1, 70)[0] is mine  # reused between calls
+    ws, live = net.workspace, net.layout.live
+    mine = ws.scaled(1, 70, live)[0]
+    assert ws.scaled(1, 70, live)[0] is mine  # reused between calls
     other = []
-    t = threading.Thread(target=lambda: other.append(ws.scaled(1, 70)[0]))
+    t = threading.Thread(target=lambda: other.append(ws.scaled(1, 70, live)[0]))
     t.start()
     t.join()
     assert other[0] is not mine and other[0].shape == mine.shape
     copy = net.copy()
-    assert copy.workspace.scaled(1, 70)[0] is not mine
+    assert copy.workspace.scaled(1, 70, live)[0] is not mine
     np.testing.assert_array_equal(copy.log_likelihood(data[2]), net.log_likelihood(data[2]))

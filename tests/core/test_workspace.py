@@ -19,7 +19,7 @@ def test_column_cap_by_hand(monkeypatch):
 
 
 def test_a_buffer_is_reused_for_smaller_shapes_and_grown_for_larger():
-    ws = Workspace(WorkSizes(1, 1, 1, 1, 1, 1))
+    ws = Workspace(WorkSizes(1, 1, 1, 1))
     big = ws.buffer("M", (2, 10, 64), np.float32)
     small = ws.buffer("M", (2, 10, 16), np.float32)
     assert small.flags.c_contiguous and small.shape == (2, 10, 16)
@@ -38,7 +38,7 @@ def test_chunks_narrowed_by_the_memory_bound_give_the_same_answers(monkeypatch):
     net = sk.compile(root)
     X = random_evidence(root, rng, 150, p_missing=0.3)
     wide = (net.log_likelihood(X), net.mpe(X), net.mpe_counts(X)[0], net.expected_counts(X)[0])
-    per_col = Q._scaled_bytes(net.layout)
+    per_col = Q._scaled_bytes(net.layout, net.layout.live)  # (the smaller of the two)
     monkeypatch.setattr(Q, "WORK_BYTES", 20 * per_col)  # 20 columns fit: chunks of 16
     assert Q.column_cap(Q.UPWARD_CHUNK, per_col) == 16
     seen = []
