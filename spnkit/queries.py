@@ -20,6 +20,7 @@ from .kernels.flow import scaled_flow_kernel
 from .kernels.logspace import backward_kernel, log_likelihood_kernel, sample_kernel
 from .kernels.nodes import log_nodes_kernel, scaled_nodes_kernel
 from .kernels.scaled import scaled_ll_kernel
+from .kernels.walk import ARG_DTYPE
 from .kernels.walk import MAX_ROWS as WALK_MAX_ROWS
 from .layout import Layout, RowMap
 from .params import Parameters
@@ -290,6 +291,12 @@ _LOG_DUMMIES = [(2, np.float32), (2, np.int64), (2, np.float32), (2, np.float64)
                 (2, np.float64), (3, np.int32)]
 
 
+def arg_dtype(L: Layout) -> type:
+    """The dtype of the recorded choices: ``kernels.walk.ARG_DTYPE`` unless a node has
+    more children than it holds."""
+    return ARG_DTYPE if L.max_fanin <= np.iinfo(ARG_DTYPE).max else np.int32
+
+
 def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code):
     nr = Xc.shape[0]
     cap = column_cap(SCALED_CHUNK, _scaled_bytes(L, L.live) + 4 * L.sum_nodes.size)
@@ -309,7 +316,7 @@ def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code)
     else:
         sws = tuple(np.zeros((T,) + (1,) * k, dtype=d) for k, d in _LOG_DUMMIES)
         V = ws.log_values(T, B)
-    arg = ws.buffer("ARG", (T, max(L.sum_nodes.size, 1), B), np.int32)
+    arg = ws.buffer("ARG", (T, max(L.sum_nodes.size, 1), B), arg_dtype(L))
     reach = ws.buffer("REACH", (T, L.num_nodes), np.uint64)
     _threads.run(mpe_kernel, T,
                  Xc, LP, B, method_code, maxmode, weighted, do_counts, fill, L.kind,

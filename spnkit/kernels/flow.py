@@ -33,6 +33,7 @@ import numpy as np
 
 from .._numba_config import njit_serial
 from .scaled import LN2, SCALE_ZERO, root_log, scaled_up_chunk
+from .walk import ARG_DTYPE
 
 
 @njit_serial
@@ -300,7 +301,7 @@ def _scaled_flow_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr,
     nchunks = (n + B - 1) // B
     root = N - 1
     sroot = gslot[node_grp[root]]
-    dummy = np.zeros((1, 1), dtype=np.int32)
+    dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
     do_leaf = leaf_resp.shape[1] > 0
     for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         M = WS_M[t]

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .._numba_config import njit_serial
-from .walk import sweep_down
+from .walk import ARG_DTYPE, sweep_down
 
 KIND_INDICATOR = 0
 KIND_LEAF = 1
@@ -89,7 +89,7 @@ def _log_likelihood_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, 
     T = WS_V.shape[0]
     nchunks = (n + B - 1) // B
     root = kind.shape[0] - 1
-    dummy = np.zeros((1, 1), dtype=np.int32)
+    dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
     for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         V = WS_V[t]
         for ci in range(t, nchunks, T):
@@ -172,7 +172,7 @@ def _backward_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_c
     N = kind.shape[0]
     nchunks = (n + B - 1) // B
     root = N - 1
-    dummy = np.zeros((1, 1), dtype=np.int32)
+    dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
     do_leaf = leaf_resp.shape[1] > 0
     for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         V = WS_V[t]
@@ -229,7 +229,7 @@ def _sample_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_col
     N = kind.shape[0]
     nchunks = (n + B - 1) // B
     root = N - 1
-    dummy = np.zeros((1, 1), dtype=np.int32)
+    dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
     dummy_counts = np.zeros(1)
     dummy_sedge = np.zeros(1, dtype=np.int32)
     for t in range(t0, t1):  # this call's threads of T (spnkit._threads)

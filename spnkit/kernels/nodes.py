@@ -16,6 +16,7 @@ import numpy as np
 from .._numba_config import njit_serial
 from .logspace import log_up_chunk
 from .scaled import FLAG_EXPONENT, LN2, SCALE_ZERO, scaled_up_chunk
+from .walk import ARG_DTYPE
 
 
 @njit_serial
@@ -37,7 +38,7 @@ def _scaled_nodes_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
     n = X.shape[0]
     T = WS_M.shape[0]
     nchunks = (n + B - 1) // B
-    dummy = np.zeros((1, 1), dtype=np.int32)
+    dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
     for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         M = WS_M[t]
         SC = WS_SC[t]
@@ -74,7 +75,7 @@ def _log_nodes_kernel(X, LP, B, kind, ptr, ch, logw, leaf_var, leaf_state, leaf_
     n = X.shape[0]
     T = WS_V.shape[0]
     nchunks = (n + B - 1) // B
-    dummy = np.zeros((1, 1), dtype=np.int32)
+    dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
     for t in range(t0, t1):  # this call's threads of T (spnkit._threads)
         V = WS_V[t]
         for ci in range(t, nchunks, T):

@@ -69,6 +69,7 @@ from .scaling import (
     gated_zero_scale,
     tracked_product,
 )
+from .walk import ARG_DTYPE
 
 # (the constants are re-exported: docs and callers name them kernels.scaled.*)
 __all__ = ["ACC32_MAX_CHILDREN", "FLAG_EXPONENT", "GROUP_LEAF", "GROUP_PRODUCT", "GROUP_SUM",
@@ -622,7 +623,7 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
     nchunks = (n + B - 1) // B
     root = ptr.shape[0] - 2
     sroot = gslot[node_grp[root]]
-    dummy = np.zeros((1, 1), dtype=np.int32)
+    dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
     for t in range(t0, t1):  # this call's threads (spnkit._threads)
         while True:
             ci = atomic_add(claim, 0, 1)

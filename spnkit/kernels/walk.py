@@ -30,6 +30,14 @@ from .intrinsics import prefetch
 
 #: rows of one downward pass (the bits of a uint64 per node)
 MAX_ROWS = 64
+#: the recorded choices ``arg[sum_pos, row]`` (the chosen child's position in its sum)
+#: as int16: half the bytes of int32, the largest buffer of MPE and hard EM (DGSM
+#: network: 9781 sums x 256 rows, 5 MB per chunk instead of 10; hard-EM counts over
+#: 2000 grids on two threads 0.157 -> 0.139 s, 6 alternated pairs). A network with
+#: more children in one node than int16 holds records int32 choices
+#: (``queries.arg_dtype``), for which the kernels compile once more. Kernels that
+#: record nothing pass a (1, 1) dummy of this type (one compilation of the passes).
+ARG_DTYPE = np.int16
 #: position of the lowest set bit: ((x & -x) * _DEBRUIJN) >> 58 indexes _DEBRUIJN_POS
 _DEBRUIJN = np.uint64(0x03F79D71B4CB0A89)
 _DEBRUIJN_POS = np.zeros(64, dtype=np.int64)

@@ -186,3 +186,34 @@ def test_mpe_counts_on_dense_blocks_match_naive_walk(seed, k):
             if weighted:
                 want = [naive_sum_max_down(root, x, upward=upward)[0] for x in X]
                 np.testing.assert_array_equal(done, np.array(want))
+
+
+@pytest.mark.parametrize("children", [32767, 40000])
+def test_choices_of_a_sum_with_tens_of_thousands_of_children(children):
+    # 32767 children: the largest sum whose recorded choices are int16
+    # (kernels.walk.ARG_DTYPE); 40000: int32 choices (queries.arg_dtype). The winning
+    # child is placed near the end, where a narrower type would wrap.
+    rng = np.random.default_rng(children)
+    tables = rng.dirichlet(np.ones(3), size=children)
+    w = rng.uniform(0.5, 1.0, children)
+    tables[children - 2] = [0.98, 0.01, 0.01]  # x = 0: child children - 2 wins
+    tables[children - 1] = [0.01, 0.01, 0.98]  # x = 2 and x missing: the last child
+    w[children - 2], w[children - 1] = 1.9, 2.0  # no ties: the last child wins a missing x
+    root = sk.Sum([sk.Categorical(0, t) for t in tables], w / w.sum())
+    net = sk.compile(root)
+    from spnkit import queries
+    assert queries.arg_dtype(net.layout) == (np.int16 if children <= 32767 else np.int32)
+    X = np.array([[0], [2], [-1], [1]])
+    wn = w / w.sum()
+    best = np.argmax(wn[:, None] * tables, axis=0)  # the chosen child per state
+    best_missing = np.argmax(wn * tables.max(axis=1))
+    assert (best[0], best[2], best_missing) == (children - 2, children - 1, children - 1)
+    got, val = net.mpe(X)
+    assert got[:3, 0].tolist() == [0, 2, 2]
+    np.testing.assert_allclose(val[:3], np.log([wn[children - 2] * 0.98, wn[-1] * 0.98,
+                                                wn[-1] * 0.98]), rtol=1e-6)
+    counts, _ = net.mpe_counts(X)
+    want = np.zeros(children)
+    for k in (best[0], best[2], best_missing, best[1]):  # rows x = 0, 2, missing, 1
+        want[k] += 1
+    np.testing.assert_array_equal(counts, want)
