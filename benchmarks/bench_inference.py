@@ -26,6 +26,7 @@ region) where importable. Reported times are medians over repeats.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
@@ -43,12 +44,11 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+from core_pair import CorePair
 from dgsm_net import build_dgsm_net, random_grids
 from timing import seconds_per_call
 
 import spnkit as sk
-
-
 
 #: the clock of every rate: wall time, or with ``--cpu-time`` (SPNKIT_BENCH_CPU_TIME=1)
 #: the process CPU time, which other processes sharing the core do not inflate
@@ -151,29 +151,8 @@ def spflow_bench(quick: bool) -> dict[str, float] | str:
 
 SPNKIT_KEYS = ("ind B=1", "ind B=64", "ind B=1024", "cat B=1", "cat B=64", "cat B=1024",
                "ind 25% missing B=1024", "1 thread B=1024", "threads / 1 thread B=1024",
+               "2 processes / 1 B=1024",
                "MPE ms B=1", "MPE ms/grid B=64", "EM iteration s (2000 grids)")
-
-
-def core_rates(net, X: np.ndarray) -> dict[str, float]:
-    """One-thread log-likelihood rate on each core of this process's affinity, this
-    thread pinned to it in turn: on the shared VMs here a core sometimes runs a third
-    slower than the other, which caps what two threads can give (read the thread
-    ratio beside it)."""
-    if not hasattr(os, "sched_setaffinity"):
-        return {}
-    cpus = sorted(os.sched_getaffinity(0))
-    nthreads = numba.get_num_threads()
-    out = {}
-    try:
-        numba.set_num_threads(1)
-        one = net.copy()
-        for cpu in cpus:
-            os.sched_setaffinity(0, {cpu})
-            out[f"cpu{cpu}"] = median_rate(lambda: one.log_likelihood(X), len(X), 3, 0.1)
-    finally:
-        os.sched_setaffinity(0, cpus)
-        numba.set_num_threads(nthreads)
-    return out
 
 
 def paired(fa, fb, pairs: int, setup_a=None, setup_b=None) -> tuple[float, float, float]:
@@ -203,19 +182,52 @@ def paired(fa, fb, pairs: int, setup_a=None, setup_b=None) -> tuple[float, float
     return statistics.median(ta), statistics.median(tb), statistics.median(ratios)
 
 
-def thread_ratio(net, X: np.ndarray, pairs: int) -> tuple[float, float]:
-    """(median 1-thread rate, median all-threads / 1-thread speed ratio) on ``X``, by
-    :func:`paired`. The one-thread calls run on a copy of the network, so neither
-    thread count reallocates its work buffers on every call."""
+@contextlib.contextmanager
+def _restore_threads(n: int):
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n)
+
+
+def scaling(net, X: np.ndarray, rounds: int) -> dict[str, Any]:
+    """The thread ratio and, in the same rounds, the machine's own two-core scaling.
+
+    Each round times one call on one thread, one call on all threads (the one-thread
+    calls on a copy of the network, so neither thread count reallocates its work
+    buffers), then two pinned one-thread worker processes (``core_pair.CorePair``),
+    each alone and both at once. Per-round ratios, medians over the rounds (see
+    :func:`paired` for why not a ratio of medians)."""
     nthreads = numba.get_num_threads()
     one = net.copy()
+    f1, fT = (lambda: one.log_likelihood(X)), (lambda: net.log_likelihood(X))
+    t1s, threads, procs, alone = [], [], [], []
     try:
-        t1, _, ratio = paired(lambda: one.log_likelihood(X), lambda: net.log_likelihood(X),
-                              pairs, lambda: numba.set_num_threads(1),
-                              lambda: numba.set_num_threads(nthreads))
-    finally:
-        numba.set_num_threads(nthreads)
-    return len(X) / t1, ratio
+        pair = CorePair(len(X)) if nthreads > 1 and hasattr(os, "sched_setaffinity") else None
+    except RuntimeError:  # (fewer than two cores in the affinity)
+        pair = None
+    with pair or contextlib.nullcontext(), _restore_threads(nthreads):
+        for _ in range(rounds):
+            numba.set_num_threads(1)
+            t1 = seconds_per_call(f1, 0.1, CLOCK)
+            numba.set_num_threads(nthreads)
+            tT = seconds_per_call(fT, 0.1, CLOCK)
+            t1s.append(t1)
+            threads.append(t1 / tT)
+            if pair:
+                a = [pair.seconds((i,), 0.2)[0] for i in (0, 1)]
+                b = pair.seconds((0, 1), 0.3)
+                alone.append(a)
+                procs.append((1 / b[0] + 1 / b[1]) * min(a))
+    out: dict[str, Any] = {"1 thread B=1024": len(X) / statistics.median(t1s),
+                           "threads / 1 thread B=1024": statistics.median(threads),
+                           "thread ratio rounds": threads}
+    if pair:
+        out["2 processes / 1 B=1024"] = statistics.median(procs)
+        out["process ratio rounds"] = procs
+        out["per core"] = {f"cpu{c}": len(X) / statistics.median(a[i] for a in alone)
+                           for i, c in enumerate(pair.cpus)}
+    return out
 
 
 def measure_spnkit(reps: int) -> dict[str, float]:
@@ -238,8 +250,7 @@ def measure_spnkit(reps: int) -> dict[str, float]:
                                           lambda xb=xb: cnet.log_likelihood(xb), reps)[2]
     Xm = random_grids(1024, seed=1, missing=0.25)
     out["ind 25% missing B=1024"] = median_rate(lambda: net.log_likelihood(Xm), 1024, reps)
-    out["1 thread B=1024"], out["threads / 1 thread B=1024"] = thread_ratio(net, X, 3 * reps)
-    out["per core"] = core_rates(net, X)
+    out.update(scaling(net, X, 3 * reps))
     miss = random_grids(64, seed=2, missing=0.25)
     out["MPE ms B=1"] = 1000.0 / median_rate(lambda: net.mpe(miss[:1]), 1, reps)
     out["MPE ms/grid B=64"] = 1000.0 / median_rate(lambda: net.mpe(miss), 64, reps)
@@ -293,12 +304,21 @@ def _alternated(tree: str, reps: int, rounds: int) -> tuple[dict, dict, list]:
     return _median_of([b for b, _ in runs]), _median_of([a for _, a in runs]), runs
 
 
+def _fmt(xs: list[float]) -> str:
+    return " ".join(f"{x:.2f}" for x in xs)
+
+
 def _median_of(results: list[dict]) -> dict:
     """Key by key median of several ``measure_spnkit`` results (nested dicts too)."""
     out: dict = {}
     for k, v in results[0].items():
         vals = [r[k] for r in results if k in r]
-        out[k] = _median_of(vals) if isinstance(v, dict) else statistics.median(vals)
+        if isinstance(v, dict):
+            out[k] = _median_of(vals)
+        elif isinstance(v, list):  # per-round lists: all rounds of all runs
+            out[k] = [x for r in vals for x in r]
+        else:
+            out[k] = statistics.median(vals)
     return out
 
 
@@ -393,7 +413,7 @@ def main() -> None:
     hdr = f"  {'':<30} {'before':>10} {'after':>10} {'after/before':>12}"
     print(hdr if before else f"  {'':<30} {'spnkit':>10}")
     for k in SPNKIT_KEYS:
-        a = after[k]
+        a = after.get(k, float("nan"))
         if before:
             b = before.get(k, float("nan"))
             better = (a / b) if "ms" not in k and " s " not in k else (b / a)
@@ -402,9 +422,14 @@ def main() -> None:
             print(f"  {k:<30} {a:>10.4g}")
     print("  cat / ind speed (median of alternated pairs): " + ", ".join(
         f"B={bs} {after[f'cat / ind B={bs}']:.2f}" for bs in (1, 64, 1024)))
-    print(f"  {res['numba_threads']} threads / 1 thread at B=1024 (median of alternated pairs): "
-          f"{after['threads / 1 thread B=1024']:.2f}; one thread pinned to each core: "
-          + ", ".join(f"{c} {r:.4g}/s" for c, r in after.get("per core", {}).items()))
+    print(f"  {res['numba_threads']} threads / 1 thread at B=1024, median of "
+          f"{len(after['thread ratio rounds'])} rounds: {after['threads / 1 thread B=1024']:.2f}"
+          f" (rounds: {_fmt(after['thread ratio rounds'])})")
+    if "process ratio rounds" in after:
+        print("  the machine's own two-core scaling in the same rounds: two one-thread "
+              "processes, one pinned to each core, both at once / the faster core alone: "
+              f"{after['2 processes / 1 B=1024']:.2f} (rounds: {_fmt(after['process ratio rounds'])});"
+              " one core alone: " + ", ".join(f"{c} {r:.4g}/s" for c, r in after["per core"].items()))
     if isinstance(torch_res, dict):
         print(f"torch layered (float32), max |log-lik difference| "
               f"{torch_res['max |torch - spnkit| log-lik']:.2e}:")
