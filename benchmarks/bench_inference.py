@@ -10,7 +10,9 @@ installed (``--spflow``), and with ``--before DIR`` the same spnkit measurements
 another source tree (e.g. a checkout of main) run in a subprocess in the same run,
 alternated with this tree's (``--rounds`` times, medians), printed as a before/after
 table with ratios. Also: MPE ms per grid, one hard-EM
-iteration over 2000 grids, 2 threads vs 1 thread, the machine load.
+iteration over 2000 grids, 2 threads vs 1 thread beside two pinned one-thread
+processes at once (the machine's own two-core scaling, ``core_pair.py``), the machine
+load.
 
 Measures, on the network of ``benchmarks/dgsm_net.py`` (1176 three-state variables,
 ~54.5k nodes): node/edge/parameter counts, compile time (layout; kernel JIT cold
