@@ -348,7 +348,10 @@ def scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr
                             # then each sum takes both terms in turn (the second wins only
                             # if strictly larger: the same choice as child by child), with
                             # one load and one store of its running choice and largest
-                            # term per pair
+                            # term per pair. (The rows are gathered as the child row
+                            # below gathers prow, written out again: the same gather as
+                            # one inlined helper made MPE of 64 grids 1.22x and the
+                            # likelihood of 1024 1.05x slower, 8 alternated rounds.)
                             for u in range(2):
                                 cu = ch[e + u]
                                 pr = 3 - 3 * u
