@@ -19,8 +19,23 @@ import numpy as np
 __all__ = ["Layout", "RowMap", "row_plan"]
 
 
+class _ReadOnlyArrays:
+    """Base of the frozen layout dataclasses: their array fields are read-only, also
+    after unpickling (pickle does not keep the flag; the kernels are typed on it)."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.__post_init__()
+
+
 @dataclass(frozen=True)
-class RowMap:
+class RowMap(_ReadOnlyArrays):
     """Where a scaled pass keeps node values and group scales.
 
     ``row[n]``: the buffer row of node ``n`` (-1: a product computed on the fly by its
@@ -36,23 +51,9 @@ class RowMap:
     group_slot: np.ndarray
     num_slots: int
 
-    def __post_init__(self) -> None:
-        _read_only(self)
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self.__post_init__()
-
-
-def _read_only(obj: object) -> None:
-    for f in fields(obj):
-        v = getattr(obj, f.name)
-        if isinstance(v, np.ndarray):
-            v.setflags(write=False)
-
 
 @dataclass(frozen=True)
-class Layout:
+class Layout(_ReadOnlyArrays):
     #: node kind codes: 0 indicator, 1 other leaf, 2 sum, 3 product
     kind: np.ndarray
     #: CSR children: node n's children are child_idx[child_ptr[n]:child_ptr[n + 1]]
@@ -102,14 +103,6 @@ class Layout:
     num_states: np.ndarray
     #: longest path from the root to a leaf (edges)
     depth: int
-
-    def __post_init__(self) -> None:
-        _read_only(self)
-
-    def __setstate__(self, state: dict) -> None:
-        # (pickle does not keep the read-only flag; the kernels are typed on it)
-        self.__dict__.update(state)
-        self.__post_init__()
 
     @property
     def buffer_row(self) -> np.ndarray:
