@@ -52,6 +52,9 @@ FLOW_CHUNK = 256
 #: columns fit (59 MB per thread for flows); derivatives of every node (677 kB per
 #: column) get 96 columns
 WORK_BYTES = 64 << 20
+#: a thread's chunks of a speed-sized split (likelihood, MPE) may be this many times
+#: the chunk size above, so a thread owning 300 rows works them in one chunk, not two
+WIDEST = 1.5
 #: the float64 log-space path
 LOG_CHUNK = 16
 # (sampling walks a log-space chunk at once: at most walk.MAX_ROWS rows)
@@ -77,10 +80,9 @@ def threads_and_chunk(n: int, cap: int) -> tuple[int, int]:
     The number of chunks is a multiple of the threads, the chunks of about equal
     size: n = 200 rows on 2 threads with ``cap`` 64 are 4 chunks of 50, not 64, 64,
     64, 8 (128 rows for one thread, 72 for the other). (The likelihood and MPE
-    kernels then let the threads claim the chunks, so on cores of unequal speed the
-    faster thread takes more; see ``spnkit._threads``.) A size is rounded up to a
-    multiple of 16 (whole float32 vectors) only where that keeps the number of chunks
-    and the last chunk stays within 16 rows of full.
+    kernels deal their rows by the threads' speeds instead: :func:`speed_split`.) A
+    size is rounded up to a multiple of 16 (whole float32 vectors) only where that
+    keeps the number of chunks and the last chunk stays within 16 rows of full.
     """
     T = max(1, _numba_config.num_threads())
     if T == 1 or n <= 1:
@@ -91,6 +93,14 @@ def threads_and_chunk(n: int, cap: int) -> tuple[int, int]:
     if -(-n // aligned) == chunks and n - (chunks - 1) * aligned >= aligned - 16:
         B = aligned
     return T, B
+
+
+def speed_split(n: int, cap: int, bytes_per_column: int) -> _threads.Split:
+    """``n`` rows of a scaled likelihood or MPE call dealt to the threads by their
+    recent speeds (:func:`spnkit._threads.split`): about ``cap`` rows per chunk, at
+    most :data:`WIDEST` times that and never past :data:`WORK_BYTES` per thread."""
+    widest = column_cap(int(cap * WIDEST) // 16 * 16, bytes_per_column)
+    return _threads.split(n, _numba_config.num_threads(), min(cap, widest), widest)
 
 
 # ---------------------------------------------------------------------- leaves
@@ -181,10 +191,10 @@ def root_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, maxmode
         LP = leaf_lp(L, p, Xc, maxmode, scaled=method == "scaled")
         o = out[s:s + Xc.shape[0]]
         if method == "scaled":
-            T, B = threads_and_chunk(Xc.shape[0], column_cap(UPWARD_CHUNK, _scaled_bytes(L, L.live)))
+            sp = speed_split(Xc.shape[0], UPWARD_CHUNK, _scaled_bytes(L, L.live))
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
-            _threads.run(scaled_ll_kernel, T, Xc, LP, B, *_scaled_pass(L, p, L.live),
-                         maxmode, *ws.scaled(T, B, L.live), o, flag, np.zeros(1, dtype=np.int64))
+            _threads.run_split(scaled_ll_kernel, sp, Xc, LP, sp.width, *_scaled_pass(L, p, L.live),
+                               maxmode, *ws.scaled(sp.T, sp.width, L.live), o, flag)
             redo = np.flatnonzero(flag)
             if redo.size:
                 Xr = Xc[redo]
@@ -299,8 +309,11 @@ def arg_dtype(L: Layout) -> type:
 
 def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code):
     nr = Xc.shape[0]
-    cap = column_cap(SCALED_CHUNK, _scaled_bytes(L, L.live) + 4 * L.sum_nodes.size)
-    T, B = threads_and_chunk(nr, cap if method_code == 0 else LOG_CHUNK)
+    if method_code == 0:
+        sp = speed_split(nr, SCALED_CHUNK, _scaled_bytes(L, L.live) + 4 * L.sum_nodes.size)
+    else:
+        sp = _threads.split(nr, _numba_config.num_threads(), LOG_CHUNK, LOG_CHUNK)
+    T, B = sp.T, sp.width
     if fill:
         out = Xc.copy()
         leaf_of = np.full((nr, max(L.num_vars, 1)), -1, dtype=np.int32)
@@ -318,14 +331,14 @@ def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code)
         V = ws.log_values(T, B)
     arg = ws.buffer("ARG", (T, max(L.sum_nodes.size, 1), B), arg_dtype(L))
     reach = ws.buffer("REACH", (T, L.num_nodes), np.uint64)
-    _threads.run(mpe_kernel, T,
+    _threads.run_split(mpe_kernel, sp,
                  Xc, LP, B, method_code, maxmode, weighted, do_counts, fill, L.kind,
                  L.child_ptr, L.child_idx, p.log_weights, p.wlin, L.leaf_var, L.leaf_state,
                  L.leaf_col, L.sum_pos, p.gtab, p.ltab, p.ltab_max, L.sum_edge_of,
                  L.group_kind, L.group_ptr, L.group_in_ptr, L.group_in, L.block_end,
                  L.live.plan, L.edge_group, L.live.row, L.live.edge_row, L.live.group_slot,
                  L.node_grp, V, *sws,
-                 arg, reach, out, leaf_of, val, flag, counts, np.zeros(1, dtype=np.int64))
+                 arg, reach, out, leaf_of, val, flag, counts)
     counts = counts.sum(axis=0)[:nw] if do_counts else None
     if not fill:
         out = leaf_of = None

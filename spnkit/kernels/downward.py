@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._numba_config import njit_serial
-from .intrinsics import atomic_add
+from .claim import claim_chunk
 from .logspace import log_up_chunk
 from .scaled import root_log, scaled_up_chunk
 from .walk import MAX_ROWS, sweep_down
@@ -34,19 +34,18 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
                gstart, gin_ptr, gin,
                bend, rplan, egrp, mrow, erow, gslot, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
                WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_R, out, leaf_of, val, out_flag, counts,
-               claim, t0, t1):
+               bounds, own, nxt, done, t0, t1):
     """Upward (max or sum) pass with argmax recording, then the downward selection.
 
-    The threads claim chunks one at a time from ``claim[0]`` (an int64 zero at the
-    call), so a thread on a faster core takes more of them: every chunk's results
-    (its rows' completions, integer counts) do not depend on which thread ran it.
+    The threads claim the chunks of a :class:`spnkit._threads.Split` (``bounds, own,
+    nxt, done``; chunks of at most ``B`` rows) with
+    :func:`~spnkit.kernels.claim.claim_chunk`: every chunk's results (its rows'
+    completions, integer counts) do not depend on which thread ran it.
 
     ``val[row]`` = root log value of the upward pass. In the scaled path a row whose
     ``out_flag`` is set is skipped (no completion, no counts): redo it with method 1.
     Without ``fill`` (counts only) ``out`` and ``leaf_of`` are not touched (may be dummies).
     """
-    n = X.shape[0]
-    nchunks = (n + B - 1) // B
     root = ptr.shape[0] - 2
     sroot = gslot[node_grp[root]]
     for t in range(t0, t1):  # this call's threads (spnkit._threads)
@@ -54,11 +53,12 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
         R = WS_R[t]
         live = np.zeros(B, dtype=np.uint8)
         while True:
-            ci = atomic_add(claim, 0, 1)
-            if ci >= nchunks:
+            ci = claim_chunk(own, nxt, t)
+            if ci < 0:
                 break
-            r0 = ci * B
-            nb = min(B, n - r0)
+            r0 = bounds[ci]
+            nb = bounds[ci + 1] - r0
+            done[t] += nb
             if method == 0:
                 scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch,
                                 wlin, egrp, mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos,

@@ -52,7 +52,8 @@ import numba
 import numpy as np
 
 from .._numba_config import CACHE, njit_serial
-from .intrinsics import atomic_add, fma32
+from .claim import claim_chunk
+from .intrinsics import fma32
 from .row import scaled_up_row
 from .scaling import (
     ACC32_MAX_CHILDREN,
@@ -617,23 +618,22 @@ def root_log(M, SC, rroot, sroot, nb, r0, out, flag, out_flag):
 def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin, egrp, mrow, erow,
                      gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                      maxmode, WS_M, WS_SC,
-                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, claim,
-                     t0, t1):
+                     WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, bounds,
+                     own, nxt, done, t0, t1):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo.
-    The threads claim chunks from ``claim[0]`` (an int64 zero at the call), as in
-    :func:`spnkit.kernels.downward._mpe_kernel`."""
-    n = X.shape[0]
-    nchunks = (n + B - 1) // B
+    The threads claim the chunks of a :class:`spnkit._threads.Split` (``bounds, own,
+    nxt, done``; chunks of at most ``B`` rows) with :func:`~spnkit.kernels.claim.claim_chunk`."""
     root = ptr.shape[0] - 2
     sroot = gslot[node_grp[root]]
     dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
     for t in range(t0, t1):  # this call's threads (spnkit._threads)
         while True:
-            ci = atomic_add(claim, 0, 1)
-            if ci >= nchunks:
+            ci = claim_chunk(own, nxt, t)
+            if ci < 0:
                 break
-            r0 = ci * B
-            nb = min(B, n - r0)
+            r0 = bounds[ci]
+            nb = bounds[ci + 1] - r0
+            done[t] += nb
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
                             egrp, mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
                             ltab, ltab_max, maxmode, bool(False), bool(True), WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],

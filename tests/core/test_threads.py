@@ -109,3 +109,104 @@ def test_workspace_is_per_thread_and_per_copy(net_and_data):
     copy = net.copy()
     assert copy.workspace.scaled(1, 70, live)[0] is not mine
     np.testing.assert_array_equal(copy.log_likelihood(data[2]), net.log_likelihood(data[2]))
+
+
+# ---------------------------------------------------------------------- speed-sized splits
+@pytest.fixture
+def speeds():
+    """The threads' speed estimates, restored after the test."""
+    from spnkit import _threads
+
+    saved = list(_threads._speed)
+    yield _threads._speed
+    _threads._speed[:] = saved
+
+
+@pytest.mark.parametrize("T", [1, 2, 3])
+@pytest.mark.parametrize("speed", [(1.0, 1.0, 1.0), (1.9, 0.4, 1.0), (0.3, 1.0, 2.5)])
+def test_a_split_deals_every_row_once_by_speed(speeds, T, speed):
+    from spnkit._threads import SPEED_LIMIT, VECTOR, shares, split
+
+    speeds[:] = speed
+    cap, widest = 64, 96
+    want = shares(T)
+    assert abs(sum(want) - 1.0) < 1e-12
+    clipped = [min(max(x, 1 / SPEED_LIMIT), SPEED_LIMIT) for x in speed[:T]]
+    assert want == pytest.approx([x / sum(clipped) for x in clipped], abs=1e-12)
+    assert min(want) >= 1 / (1 + (T - 1) * SPEED_LIMIT**2) - 1e-12
+    for n in range(0, 700):
+        s = split(n, T, cap, widest)
+        b, own = s.bounds.tolist(), s.own.tolist()
+        assert b[0] == 0 and b[-1] == n and all(x < y for x, y in zip(b, b[1:])), (n, b)
+        assert own[0] == 0 and own[-1] == len(b) - 1 and own == sorted(own), (n, own)
+        widths = [y - x for x, y in zip(b, b[1:])]
+        assert s.width == max(widths, default=1) and s.width <= widest, (n, widths)
+        if s.T == 1:
+            assert T == 1 or n <= 1
+            continue
+        assert s.T == T and s.timed == (n >= T * cap)
+        rows = [b[own[t + 1]] - b[own[t]] for t in range(T)]
+        share = want if s.timed else [1 / T] * T
+        q = VECTOR if n >= 2 * T * VECTOR else 1
+        for t in range(T - 1):  # each thread's rows: its share, in whole vectors
+            assert rows[t] % q == 0 and abs(rows[t] - share[t] * n) <= q * (t + 1), (n, rows)
+        if q == VECTOR:  # every chunk but the call's last a whole number of vectors
+            assert all(w % VECTOR == 0 for w in widths[:-1]), (n, widths)
+        for t in range(T):  # about rows / cap chunks per thread
+            k = own[t + 1] - own[t]
+            assert k == (max(1, round(rows[t] / cap), -(-rows[t] // widest)) if rows[t] else 0)
+
+
+def _sleeping_kernel(per_row, log):
+    """A kernel claiming a split's chunks like the compiled ones, each row taking
+    ``per_row[t]`` seconds on thread ``t`` (a sleep: the threads run in parallel)."""
+    import time
+
+    from spnkit.kernels.claim import claim_chunk
+
+    def kernel(bounds, own, nxt, done, t0, t1):
+        for t in range(t0, t1):
+            while (ci := claim_chunk(own, nxt, t)) >= 0:
+                nb = int(bounds[ci + 1] - bounds[ci])
+                log.append((t, ci))
+                time.sleep(nb * per_row[t])
+                done[t] += nb
+    return kernel
+
+
+def test_threads_take_rows_by_their_measured_speed(speeds):
+    from spnkit import _threads
+
+    speeds[:] = [1.0, 1.0]
+    log = []
+    slow1 = _sleeping_kernel([2e-5, 6e-5], log)  # thread 1 three times slower
+    for _ in range(12):
+        _threads.run_split(slow1, _threads.split(1024, 2, 128, 192))
+    assert _threads.shares(2)[0] > 0.62  # (exactly: 0.75)
+    chunks = sorted(ci for _, ci in log[-8:])
+    slow0 = _sleeping_kernel([6e-5, 2e-5], log)  # then the other way round
+    for _ in range(12):
+        _threads.run_split(slow0, _threads.split(1024, 2, 128, 192))
+    assert _threads.shares(2)[0] < 0.38
+    assert chunks == list(range(len(chunks)))  # every chunk of a call ran once
+
+
+def test_a_stalled_thread_leaves_its_chunks_to_the_others(speeds):
+    import time
+
+    from spnkit import _threads
+
+    speeds[:] = [1.0, 1.0]
+    log = []
+    work = _sleeping_kernel([0.0, 0.0], log)
+
+    def kernel(bounds, own, nxt, done, t0, t1):
+        if t0 == 1:
+            time.sleep(0.5)  # thread 1 starts after thread 0 has taken every chunk
+        work(bounds, own, nxt, done, t0, t1)
+
+    s = _threads.split(1024, 2, 128, 192)
+    _threads.run_split(kernel, s)
+    assert sorted(ci for _, ci in log) == list(range(s.bounds.size - 1))
+    assert {t for t, _ in log} == {0} and s.done.tolist() == [1024, 0]
+    assert list(speeds) == [1.0, 1.0]  # a thread that did nothing teaches nothing

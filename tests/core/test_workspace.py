@@ -41,11 +41,15 @@ def test_chunks_narrowed_by_the_memory_bound_give_the_same_answers(monkeypatch):
     per_col = Q._scaled_bytes(net.layout, net.layout.live)  # (the smaller of the two)
     monkeypatch.setattr(Q, "WORK_BYTES", 20 * per_col)  # 20 columns fit: chunks of 16
     assert Q.column_cap(Q.UPWARD_CHUNK, per_col) == 16
-    seen = []
+    seen, widths = [], []
     real = Q.threads_and_chunk
     monkeypatch.setattr(Q, "threads_and_chunk", lambda n, cap: seen.append(cap) or real(n, cap))
+    real_split = Q._threads.split
+    monkeypatch.setattr(Q._threads, "split", lambda n, T, cap, widest: widths.append(
+        (cap, widest)) or real_split(n, T, cap, widest))
     narrow = (net.log_likelihood(X), net.mpe(X), net.mpe_counts(X)[0], net.expected_counts(X)[0])
-    assert seen and max(seen) == 16
+    assert seen and max(seen) == 16  # flows
+    assert len(widths) == 3 and max(max(w) for w in widths) == 16  # likelihood, MPE, counts
     assert np.array_equal(wide[0], narrow[0])
     assert np.array_equal(wide[1][0], narrow[1][0]) and np.array_equal(wide[1][1], narrow[1][1])
     assert np.array_equal(wide[2], narrow[2])  # integer counts: exact in any order
