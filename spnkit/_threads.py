@@ -30,7 +30,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, wait
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -97,8 +97,7 @@ def _timed(kernel, seconds: list[float]):
 
 
 # ---------------------------------------------------------------------- speed-sized chunks
-@dataclass(frozen=True)
-class Split:
+class Split(NamedTuple):
     """One call's ``n`` rows dealt to ``T`` threads.
 
     Chunk ``c`` is rows ``bounds[c]:bounds[c + 1]`` (at most ``width`` of them: the
@@ -138,8 +137,12 @@ def split(n: int, T: int, cap: int, widest: int) -> Split:
     :func:`shares` (and timed, see :func:`run_split`); a smaller one equally (the
     per-chunk costs, not the cores' speeds, then decide its threads' times)."""
     if n <= 1 or T <= 1:
-        T = 1
-    timed = T > 1 and n >= T * cap
+        bounds = [0, n] if 0 < n <= cap else [0] + _chunk_ends(0, n, cap, widest)
+        width = max((b - a for a, b in zip(bounds, bounds[1:])), default=1)
+        return Split(1, width, np.array(bounds, dtype=np.int64),
+                     np.array((0, len(bounds) - 1), dtype=np.int64), np.zeros(1, dtype=np.int64),
+                     np.zeros(1, dtype=np.int64))
+    timed = n >= T * cap
     share = shares(T) if timed else [1.0 / T] * T
     q = VECTOR if n >= 2 * T * VECTOR else 1  # (whole vectors once each thread has some)
     bounds, own, lo, acc = [0], [0], 0, 0.0
@@ -165,12 +168,19 @@ def _chunk_ends(lo: int, hi: int, cap: int, widest: int) -> list[int]:
     vec = m // VECTOR
     if vec < k:  # (fewer rows than vectors to deal: one chunk, or unaligned ones)
         return [lo + (j * m) // k for j in range(1, k + 1)]
-    return [lo + ((j * vec) // k) * VECTOR for j in range(1, k)] + [hi]
+    # (the first chunks round their share of vectors up; the last also takes the rows
+    # past the last whole vector, and more chunks keep it within widest)
+    while hi - (lo - (-(k - 1) * vec // k) * VECTOR) > widest:
+        k += 1
+    return [lo - (-j * vec // k) * VECTOR for j in range(1, k)] + [hi]
 
 
 def run_split(kernel: Callable[..., object], s: Split, *args: object) -> None:
     """``kernel(*args, *s.arrays, t, t + 1)`` on ``s.T`` threads, then each thread's
     rows per second feed the speed estimates of the next calls' splits."""
+    if s.T == 1:
+        _run(kernel, 1, args + s.arrays, None)
+        return
     seconds = [0.0] * s.T
     _run(kernel, s.T, args + s.arrays, seconds)
     if s.timed:

@@ -124,11 +124,12 @@ def speeds():
 
 @pytest.mark.parametrize("T", [1, 2, 3])
 @pytest.mark.parametrize("speed", [(1.0, 1.0, 1.0), (1.9, 0.4, 1.0), (0.3, 1.0, 2.5)])
-def test_a_split_deals_every_row_once_by_speed(speeds, T, speed):
+@pytest.mark.parametrize("cap,widest", [(64, 96), (64, 64), (100, 112)])
+def test_a_split_deals_every_row_once_by_speed(speeds, T, speed, cap, widest):
+    # (widest = cap: the memory bound, which no chunk may pass, not even the last)
     from spnkit._threads import SPEED_LIMIT, VECTOR, shares, split
 
     speeds[:] = speed
-    cap, widest = 64, 96
     want = shares(T)
     assert abs(sum(want) - 1.0) < 1e-12
     clipped = [min(max(x, 1 / SPEED_LIMIT), SPEED_LIMIT) for x in speed[:T]]
@@ -152,9 +153,9 @@ def test_a_split_deals_every_row_once_by_speed(speeds, T, speed):
             assert rows[t] % q == 0 and abs(rows[t] - share[t] * n) <= q * (t + 1), (n, rows)
         if q == VECTOR:  # every chunk but the call's last a whole number of vectors
             assert all(w % VECTOR == 0 for w in widths[:-1]), (n, widths)
-        for t in range(T):  # about rows / cap chunks per thread
-            k = own[t + 1] - own[t]
-            assert k == (max(1, round(rows[t] / cap), -(-rows[t] // widest)) if rows[t] else 0)
+        for t in range(T):  # about rows / cap chunks per thread (more if one would pass widest)
+            k, fewest = own[t + 1] - own[t], max(1, round(rows[t] / cap), -(-rows[t] // widest))
+            assert (k == 0) if rows[t] == 0 else (fewest <= k <= fewest + 1), (n, t, k)
 
 
 def _sleeping_kernel(per_row, log):
