@@ -297,13 +297,33 @@ def _before(tree: str, reps: int) -> dict[str, float]:
 
 
 def _alternated(tree: str, reps: int, rounds: int) -> tuple[dict, dict, list]:
-    """(median before, median after, every round): the old tree and this one measured in
-    turn ``rounds`` times, each in a subprocess, so that both see the same minutes of
-    a machine whose speed drifts (one core at two thirds of the other's speed for a
-    while, then not)."""
+    """(median before, median after, every round as (before, after)): the old tree and
+    this one measured in turn ``rounds`` times, each in a subprocess, so that both see
+    the same minutes of a machine whose speed drifts (one core at two thirds of the
+    other's speed for a while, then not). The order swaps every round: a machine that
+    slowed down through a run (one-grid MPE 0.40 -> 0.71 ms over five rounds, both
+    trees) otherwise penalises whichever tree always goes second."""
     here = str(HERE.parent)
-    runs = [(_before(tree, reps), _before(here, reps)) for _ in range(rounds)]
+    runs = []
+    for r in range(rounds):
+        if r % 2 == 0:
+            b = _before(tree, reps)
+            runs.append((b, _before(here, reps)))
+        else:
+            a = _before(here, reps)
+            runs.append((_before(tree, reps), a))
     return _median_of([b for b, _ in runs]), _median_of([a for _, a in runs]), runs
+
+
+def _gain(key: str, before: float, after: float) -> float:
+    """after / before as a speed-up (> 1 is faster): rates divide, times the other way."""
+    return (after / before) if "ms" not in key and " s " not in key else (before / after)
+
+
+def _round_gains(runs: list, key: str) -> list[float]:
+    """The speed-up of ``key`` within each round (before and after minutes apart, not
+    a whole run apart)."""
+    return [_gain(key, b[key], a[key]) for b, a in runs if key in b and key in a]
 
 
 def _fmt(xs: list[float]) -> str:
@@ -410,16 +430,19 @@ def main() -> None:
     print("medians; log-likelihood in samples/s (ind = indicator leaves, cat = Categorical "
           "leaves)")
     if before:
-        print(f"before: {args.before}; before and after alternated {len(res['rounds'])} times, "
-              "each in a subprocess: medians over the rounds")
+        print(f"before: {args.before}; before and after alternated {len(res['rounds'])} times "
+              "(order swapped every round), each in a subprocess: medians over the rounds; "
+              "after/before is the median of the rounds' own ratios (>1: faster), then each "
+              "round's")
     hdr = f"  {'':<30} {'before':>10} {'after':>10} {'after/before':>12}"
     print(hdr if before else f"  {'':<30} {'spnkit':>10}")
     for k in SPNKIT_KEYS:
         a = after.get(k, float("nan"))
         if before:
             b = before.get(k, float("nan"))
-            better = (a / b) if "ms" not in k and " s " not in k else (b / a)
-            print(f"  {k:<30} {b:>10.4g} {a:>10.4g} {better:>11.2f}x")
+            gains = _round_gains(res["rounds"], k)
+            better = statistics.median(gains) if gains else float("nan")
+            print(f"  {k:<30} {b:>10.4g} {a:>10.4g} {better:>11.2f}x   ({_fmt(gains)})")
         else:
             print(f"  {k:<30} {a:>10.4g}")
     print("  cat / ind speed (median of alternated pairs): " + ", ".join(

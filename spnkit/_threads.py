@@ -30,6 +30,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, wait
+from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
@@ -138,7 +139,7 @@ def split(n: int, T: int, cap: int, widest: int) -> Split:
     per-chunk costs, not the cores' speeds, then decide its threads' times)."""
     if n <= 1 or T <= 1:
         bounds = [0, n] if 0 < n <= cap else [0] + _chunk_ends(0, n, cap, widest)
-        width = max((b - a for a, b in zip(bounds, bounds[1:])), default=1)
+        width = max((b - a for a, b in pairwise(bounds)), default=1)
         return Split(1, width, np.array(bounds, dtype=np.int64),
                      np.array((0, len(bounds) - 1), dtype=np.int64), np.zeros(1, dtype=np.int64),
                      np.zeros(1, dtype=np.int64))
@@ -152,7 +153,7 @@ def split(n: int, T: int, cap: int, widest: int) -> Split:
         bounds += _chunk_ends(lo, hi, cap, widest)
         own.append(len(bounds) - 1)
         lo = hi
-    width = max((b - a for a, b in zip(bounds, bounds[1:])), default=1)
+    width = max((b - a for a, b in pairwise(bounds)), default=1)
     own_a = np.array(own, dtype=np.int64)
     return Split(T, width, np.array(bounds, dtype=np.int64), own_a, own_a[:-1].copy(),
                  np.zeros(T, dtype=np.int64), timed)

@@ -1,6 +1,7 @@
 """One network queried from many threads gives exactly the serial results."""
 
 from concurrent.futures import ThreadPoolExecutor
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -135,12 +136,12 @@ def test_a_split_deals_every_row_once_by_speed(speeds, T, speed, cap, widest):
     clipped = [min(max(x, 1 / SPEED_LIMIT), SPEED_LIMIT) for x in speed[:T]]
     assert want == pytest.approx([x / sum(clipped) for x in clipped], abs=1e-12)
     assert min(want) >= 1 / (1 + (T - 1) * SPEED_LIMIT**2) - 1e-12
-    for n in range(0, 700):
+    for n in range(700):
         s = split(n, T, cap, widest)
         b, own = s.bounds.tolist(), s.own.tolist()
-        assert b[0] == 0 and b[-1] == n and all(x < y for x, y in zip(b, b[1:])), (n, b)
+        assert b[0] == 0 and b[-1] == n and all(x < y for x, y in pairwise(b)), (n, b)
         assert own[0] == 0 and own[-1] == len(b) - 1 and own == sorted(own), (n, own)
-        widths = [y - x for x, y in zip(b, b[1:])]
+        widths = [y - x for x, y in pairwise(b)]
         assert s.width == max(widths, default=1) and s.width <= widest, (n, widths)
         if s.T == 1:
             assert T == 1 or n <= 1
