@@ -52,8 +52,8 @@ FLOW_CHUNK = 256
 #: columns fit (59 MB per thread for flows); derivatives of every node (677 kB per
 #: column) get 96 columns
 WORK_BYTES = 64 << 20
-#: a thread's chunks of a speed-sized split (likelihood, MPE) may be this many times
-#: the chunk size above, so a thread owning 300 rows works them in one chunk, not two
+#: a thread's chunks of a likelihood or MPE call may be this many times the chunk
+#: size above, so a thread owning 300 rows works them in one chunk, not two
 WIDEST = 1.5
 #: the float64 log-space path
 LOG_CHUNK = 16
@@ -80,9 +80,9 @@ def threads_and_chunk(n: int, cap: int) -> tuple[int, int]:
     The number of chunks is a multiple of the threads, the chunks of about equal
     size: n = 200 rows on 2 threads with ``cap`` 64 are 4 chunks of 50, not 64, 64,
     64, 8 (128 rows for one thread, 72 for the other). (The likelihood and MPE
-    kernels deal their rows by the threads' speeds instead: :func:`speed_split`.) A
-    size is rounded up to a multiple of 16 (whole float32 vectors) only where that
-    keeps the number of chunks and the last chunk stays within 16 rows of full.
+    kernels deal their rows with :func:`row_split` instead.) A size is rounded up to
+    a multiple of 16 (whole float32 vectors) only where that keeps the number of
+    chunks and the last chunk stays within 16 rows of full.
     """
     T = max(1, _numba_config.num_threads())
     if T == 1 or n <= 1:
@@ -95,10 +95,10 @@ def threads_and_chunk(n: int, cap: int) -> tuple[int, int]:
     return T, B
 
 
-def speed_split(n: int, cap: int, bytes_per_column: int) -> _threads.Split:
-    """``n`` rows of a scaled likelihood or MPE call dealt to the threads by their
-    recent speeds (:func:`spnkit._threads.split`): about ``cap`` rows per chunk, at
-    most :data:`WIDEST` times that and never past :data:`WORK_BYTES` per thread."""
+def row_split(n: int, cap: int, bytes_per_column: int) -> _threads.Split:
+    """``n`` rows of a scaled likelihood or MPE call dealt to the threads
+    (:func:`spnkit._threads.split`): about ``cap`` rows per chunk, at most
+    :data:`WIDEST` times that and never past :data:`WORK_BYTES` per thread."""
     widest = column_cap(int(cap * WIDEST) // 16 * 16, bytes_per_column)
     return _threads.split(n, _numba_config.num_threads(), min(cap, widest), widest)
 
@@ -191,7 +191,7 @@ def root_values(L: Layout, p: Parameters, ws: Workspace, Xf: np.ndarray, maxmode
         LP = leaf_lp(L, p, Xc, maxmode, scaled=method == "scaled")
         o = out[s:s + Xc.shape[0]]
         if method == "scaled":
-            sp = speed_split(Xc.shape[0], UPWARD_CHUNK, _scaled_bytes(L, L.live))
+            sp = row_split(Xc.shape[0], UPWARD_CHUNK, _scaled_bytes(L, L.live))
             flag = np.zeros(Xc.shape[0], dtype=np.int32)
             _threads.run_split(scaled_ll_kernel, sp, Xc, LP, sp.width, *_scaled_pass(L, p, L.live),
                                maxmode, *ws.scaled(sp.T, sp.width, L.live), o, flag)
@@ -310,7 +310,7 @@ def arg_dtype(L: Layout) -> type:
 def _mpe_call(L, p, ws, Xc, LP, maxmode, weighted, do_counts, fill, method_code):
     nr = Xc.shape[0]
     if method_code == 0:
-        sp = speed_split(nr, SCALED_CHUNK, _scaled_bytes(L, L.live) + 4 * L.sum_nodes.size)
+        sp = row_split(nr, SCALED_CHUNK, _scaled_bytes(L, L.live) + 4 * L.sum_nodes.size)
     else:
         sp = _threads.split(nr, _numba_config.num_threads(), LOG_CHUNK, LOG_CHUNK)
     T, B = sp.T, sp.width

@@ -66,15 +66,10 @@ def test_prefetch_changes_no_value():
     assert _sum_with_prefetch(a) == a[:, 0].sum()
 
 
-@pytest.mark.parametrize("seed,speeds", [(0, [1.0, 1.0]), (1, [1.9, 0.6]), (2, [0.5, 2.0])])
-def test_claimed_chunks_give_the_serial_answers(seed, speeds, monkeypatch):
+@pytest.mark.parametrize("seed", range(3))
+def test_claimed_chunks_give_the_serial_answers(seed, monkeypatch):
     # narrow chunks: ~40 chunks per call claimed by 2 threads in whatever order the
-    # cores take them, dealt by (forced) unequal thread speeds; every answer equals
-    # the one-thread call's, bit for bit
-    from spnkit import _threads
-
-    monkeypatch.setattr(_threads, "_speed", list(speeds))
-    monkeypatch.setattr(_threads, "_learn_speeds", lambda done, seconds: None)
+    # cores take them; every answer equals the one-thread call's, bit for bit
     rng = rng_of(seed)
     root = random_spn(rng, num_vars=4)
     net = sk.compile(root)

@@ -112,46 +112,29 @@ def test_workspace_is_per_thread_and_per_copy(net_and_data):
     np.testing.assert_array_equal(copy.log_likelihood(data[2]), net.log_likelihood(data[2]))
 
 
-# ---------------------------------------------------------------------- speed-sized splits
-@pytest.fixture
-def speeds():
-    """The threads' speed estimates, restored after the test."""
-    from spnkit import _threads
-
-    saved = list(_threads._speed)
-    yield _threads._speed
-    _threads._speed[:] = saved
-
-
+# ---------------------------------------------------------------------- chunk runs
 @pytest.mark.parametrize("T", [1, 2, 3])
-@pytest.mark.parametrize("speed", [(1.0, 1.0, 1.0), (1.9, 0.4, 1.0), (0.3, 1.0, 2.5)])
 @pytest.mark.parametrize("cap,widest", [(64, 96), (64, 64), (100, 112)])
-def test_a_split_deals_every_row_once_by_speed(speeds, T, speed, cap, widest):
+def test_a_split_deals_every_row_once(T, cap, widest):
     # (widest = cap: the memory bound, which no chunk may pass, not even the last)
-    from spnkit._threads import SPEED_LIMIT, VECTOR, shares, split
+    from spnkit._threads import VECTOR, split
 
-    speeds[:] = speed
-    want = shares(T)
-    assert abs(sum(want) - 1.0) < 1e-12
-    clipped = [min(max(x, 1 / SPEED_LIMIT), SPEED_LIMIT) for x in speed[:T]]
-    assert want == pytest.approx([x / sum(clipped) for x in clipped], abs=1e-12)
-    assert min(want) >= 1 / (1 + (T - 1) * SPEED_LIMIT**2) - 1e-12
     for n in range(700):
         s = split(n, T, cap, widest)
         b, own = s.bounds.tolist(), s.own.tolist()
         assert b[0] == 0 and b[-1] == n and all(x < y for x, y in pairwise(b)), (n, b)
         assert own[0] == 0 and own[-1] == len(b) - 1 and own == sorted(own), (n, own)
+        assert s.nxt.tolist() == own[:-1] and s.done.tolist() == [0] * s.T
         widths = [y - x for x, y in pairwise(b)]
         assert s.width == max(widths, default=1) and s.width <= widest, (n, widths)
         if s.T == 1:
             assert T == 1 or n <= 1
             continue
-        assert s.T == T and s.timed == (n >= T * cap)
+        assert s.T == T
         rows = [b[own[t + 1]] - b[own[t]] for t in range(T)]
-        share = want if s.timed else [1 / T] * T
         q = VECTOR if n >= 2 * T * VECTOR else 1
-        for t in range(T - 1):  # each thread's rows: its share, in whole vectors
-            assert rows[t] % q == 0 and abs(rows[t] - share[t] * n) <= q * (t + 1), (n, rows)
+        for t in range(T - 1):  # each thread's rows: an equal share, in whole vectors
+            assert rows[t] % q == 0 and abs(sum(rows[:t + 1]) - (t + 1) * n / T) <= q / 2, (n, rows)
         if q == VECTOR:  # every chunk but the call's last a whole number of vectors
             assert all(w % VECTOR == 0 for w in widths[:-1]), (n, widths)
         for t in range(T):  # about rows / cap chunks per thread (more if one would pass widest)
@@ -176,29 +159,11 @@ def _sleeping_kernel(per_row, log):
     return kernel
 
 
-def test_threads_take_rows_by_their_measured_speed(speeds):
-    from spnkit import _threads
-
-    speeds[:] = [1.0, 1.0]
-    log = []
-    slow1 = _sleeping_kernel([2e-5, 6e-5], log)  # thread 1 three times slower
-    for _ in range(12):
-        _threads.run_split(slow1, _threads.split(1024, 2, 128, 192))
-    assert _threads.shares(2)[0] > 0.62  # (exactly: 0.75)
-    chunks = sorted(ci for _, ci in log[-8:])
-    slow0 = _sleeping_kernel([6e-5, 2e-5], log)  # then the other way round
-    for _ in range(12):
-        _threads.run_split(slow0, _threads.split(1024, 2, 128, 192))
-    assert _threads.shares(2)[0] < 0.38
-    assert chunks == list(range(len(chunks)))  # every chunk of a call ran once
-
-
-def test_a_stalled_thread_leaves_its_chunks_to_the_others(speeds):
+def test_a_stalled_thread_leaves_its_chunks_to_the_others():
     import time
 
     from spnkit import _threads
 
-    speeds[:] = [1.0, 1.0]
     log = []
     work = _sleeping_kernel([0.0, 0.0], log)
 
@@ -211,4 +176,14 @@ def test_a_stalled_thread_leaves_its_chunks_to_the_others(speeds):
     _threads.run_split(kernel, s)
     assert sorted(ci for _, ci in log) == list(range(s.bounds.size - 1))
     assert {t for t, _ in log} == {0} and s.done.tolist() == [1024, 0]
-    assert list(speeds) == [1.0, 1.0]  # a thread that did nothing teaches nothing
+
+
+def test_the_faster_thread_takes_the_slower_ones_chunks():
+    from spnkit import _threads
+
+    log = []
+    s = _threads.split(1024, 2, 128, 192)  # 4 chunks of 128 rows per thread
+    _threads.run_split(_sleeping_kernel([2e-5, 6e-5], log), s)  # thread 1 three times slower
+    assert sorted(ci for _, ci in log) == list(range(8))
+    assert s.done.sum() == 1024 and s.done[0] >= 640, s.done  # (about 768: 6 chunks of 8)
+    assert any(t == 0 and ci >= 4 for t, ci in log)  # from thread 1's run
