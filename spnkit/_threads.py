@@ -16,12 +16,12 @@ row's answer is the same whichever thread and chunk width computed it (the tests
 check this bit for bit).
 
 Not done: dealing the rows by each thread's measured rows per second. Built and
-measured (session 12): the per-chunk cost that does not grow with the chunk's width
-is large on two threads (DGSM network: ~4 ms of a 6.5 ms chunk), so a thread given
-more rows in as many chunks measures faster per row and was given still more; the
-estimates drifted to 640 / 384 rows on symmetric cores. Against equal runs: 1.003x
-(median of 12 alternations); forced 640 / 384 splits on symmetric cores were ~10 %
-slower; for one 40 s stretch 1.33x slower than one shared counter.
+measured (session 12, DGSM network, B=1024, two threads): the thread given more rows
+measured faster per row (forced 640 / 384 rows: 41 vs 30 rows/ms; 384 / 640: 30 vs 44),
+so the estimates drifted to 640 / 384 on cores of equal speed, and such a split was
+~10 % slower than 512 / 512. (Not the chunk width alone: chunks of 512 against 256
+rows on two threads, 0.97-1.0x.) Against equal runs: 1.003x (median of 12
+alternations); for one 40 s stretch 1.33x slower than one shared counter.
 
 Why not numba's ``prange``: a ``parallel=True`` compilation of a kernel took ~10 s on
 a cold cache (its gufunc links in and recompiles the whole upward pass once more), a
