@@ -306,12 +306,8 @@ def _alternated(tree: str, reps: int, rounds: int) -> tuple[dict, dict, list]:
     here = str(HERE.parent)
     runs = []
     for r in range(rounds):
-        if r % 2 == 0:
-            b = _before(tree, reps)
-            runs.append((b, _before(here, reps)))
-        else:
-            a = _before(here, reps)
-            runs.append((_before(tree, reps), a))
+        got = {t: _before(t, reps) for t in ((tree, here) if r % 2 == 0 else (here, tree))}
+        runs.append((got[tree], got[here]))
     return _median_of([b for b, _ in runs]), _median_of([a for _, a in runs]), runs
 
 

@@ -88,20 +88,18 @@ class Split(NamedTuple):
 
     Chunk ``c`` is rows ``bounds[c]:bounds[c + 1]`` (at most ``width`` of them: the
     work buffers' columns); thread ``t`` owns chunks ``own[t]:own[t + 1]``; ``nxt[t]``
-    counts the claims on thread ``t``'s chunks and ``done[t]`` the rows thread ``t``
-    worked (the kernels update both)."""
+    counts the claims on thread ``t``'s chunks (the kernels update it)."""
 
     T: int
     width: int
     bounds: np.ndarray
     own: np.ndarray
     nxt: np.ndarray
-    done: np.ndarray
 
     @property
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """(bounds, own, nxt, done): the kernel arguments before ``t0, t1``."""
-        return self.bounds, self.own, self.nxt, self.done
+        """(bounds, own, nxt): the kernel arguments before ``t0, t1``."""
+        return self.bounds, self.own, self.nxt
 
 
 def split(n: int, T: int, cap: int, widest: int) -> Split:
@@ -109,12 +107,7 @@ def split(n: int, T: int, cap: int, widest: int) -> Split:
     number of :data:`VECTOR` rows once each thread has two vectors), in about ``rows /
     cap`` chunks per thread of at most ``widest`` rows, every chunk but the call's last
     a whole number of vectors."""
-    if n <= 1 or T <= 1:
-        bounds = [0, n] if 0 < n <= cap else [0] + _chunk_ends(0, n, cap, widest)
-        width = max((b - a for a, b in pairwise(bounds)), default=1)
-        return Split(1, width, np.array(bounds, dtype=np.int64),
-                     np.array((0, len(bounds) - 1), dtype=np.int64), np.zeros(1, dtype=np.int64),
-                     np.zeros(1, dtype=np.int64))
+    T = 1 if n <= 1 else max(T, 1)
     q = VECTOR if n >= 2 * T * VECTOR else 1
     bounds, own, lo = [0], [0], 0
     for t in range(T):
@@ -124,8 +117,7 @@ def split(n: int, T: int, cap: int, widest: int) -> Split:
         lo = hi
     width = max((b - a for a, b in pairwise(bounds)), default=1)
     own_a = np.array(own, dtype=np.int64)
-    return Split(T, width, np.array(bounds, dtype=np.int64), own_a, own_a[:-1].copy(),
-                 np.zeros(T, dtype=np.int64))
+    return Split(T, width, np.array(bounds, dtype=np.int64), own_a, own_a[:-1].copy())
 
 
 def _chunk_ends(lo: int, hi: int, cap: int, widest: int) -> list[int]:

@@ -99,7 +99,7 @@ def row_split(n: int, cap: int, bytes_per_column: int) -> _threads.Split:
     """``n`` rows of a scaled likelihood or MPE call dealt to the threads
     (:func:`spnkit._threads.split`): about ``cap`` rows per chunk, at most
     :data:`WIDEST` times that and never past :data:`WORK_BYTES` per thread."""
-    widest = column_cap(int(cap * WIDEST) // 16 * 16, bytes_per_column)
+    widest = column_cap(int(cap * WIDEST) // _threads.VECTOR * _threads.VECTOR, bytes_per_column)
     return _threads.split(n, _numba_config.num_threads(), min(cap, widest), widest)
 
 

@@ -34,11 +34,11 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
                gstart, gin_ptr, gin,
                bend, rplan, egrp, mrow, erow, gslot, node_grp, WS_V, WS_M, WS_SC, WS_FAC, WS_XT, WS_W32, WS_W64,
                WS_WI, WS_A, WS_A64, WS_AI, WS_ARG, WS_R, out, leaf_of, val, out_flag, counts,
-               bounds, own, nxt, done, t0, t1):
+               bounds, own, nxt, t0, t1):
     """Upward (max or sum) pass with argmax recording, then the downward selection.
 
     The threads claim the chunks of a :class:`spnkit._threads.Split` (``bounds, own,
-    nxt, done``; chunks of at most ``B`` rows) with
+    nxt``; chunks of at most ``B`` rows) with
     :func:`~spnkit.kernels.claim.claim_chunk`: every chunk's results (its rows'
     completions, integer counts) do not depend on which thread ran it.
 
@@ -58,7 +58,6 @@ def _mpe_kernel(X, LP, B, method, maxmode, weighted, do_counts, fill, kind, ptr,
                 break
             r0 = bounds[ci]
             nb = bounds[ci + 1] - r0
-            done[t] += nb
             if method == 0:
                 scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch,
                                 wlin, egrp, mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos,

@@ -619,10 +619,10 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
                      gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab, ltab, ltab_max, node_grp,
                      maxmode, WS_M, WS_SC,
                      WS_FAC, WS_XT, WS_W32, WS_W64, WS_WI, WS_A, WS_A64, WS_AI, out, out_flag, bounds,
-                     own, nxt, done, t0, t1):
+                     own, nxt, t0, t1):
     """Root log value of every row (scaled float32 path); ``out_flag`` marks rows to redo.
     The threads claim the chunks of a :class:`spnkit._threads.Split` (``bounds, own,
-    nxt, done``; chunks of at most ``B`` rows) with :func:`~spnkit.kernels.claim.claim_chunk`."""
+    nxt``; chunks of at most ``B`` rows) with :func:`~spnkit.kernels.claim.claim_chunk`."""
     root = ptr.shape[0] - 2
     sroot = gslot[node_grp[root]]
     dummy = np.zeros((1, 1), dtype=ARG_DTYPE)
@@ -633,7 +633,6 @@ def _scaled_ll_kernel(X, LP, B, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, c
                 break
             r0 = bounds[ci]
             nb = bounds[ci + 1] - r0
-            done[t] += nb
             scaled_up_chunk(X, LP, r0, nb, gkind, gstart, gin_ptr, gin, bend, rplan, ptr, ch, wlin,
                             egrp, mrow, erow, gslot, leaf_var, leaf_state, leaf_col, sum_pos, gtab,
                             ltab, ltab_max, maxmode, bool(False), bool(True), WS_M[t], WS_SC[t], WS_FAC[t], WS_XT[t], WS_W32[t], WS_W64[t],

@@ -124,7 +124,7 @@ def test_a_split_deals_every_row_once(T, cap, widest):
         b, own = s.bounds.tolist(), s.own.tolist()
         assert b[0] == 0 and b[-1] == n and all(x < y for x, y in pairwise(b)), (n, b)
         assert own[0] == 0 and own[-1] == len(b) - 1 and own == sorted(own), (n, own)
-        assert s.nxt.tolist() == own[:-1] and s.done.tolist() == [0] * s.T
+        assert s.nxt.tolist() == own[:-1]
         widths = [y - x for x, y in pairwise(b)]
         assert s.width == max(widths, default=1) and s.width <= widest, (n, widths)
         if s.T == 1:
@@ -144,19 +144,23 @@ def test_a_split_deals_every_row_once(T, cap, widest):
 
 def _sleeping_kernel(per_row, log):
     """A kernel claiming a split's chunks like the compiled ones, each row taking
-    ``per_row[t]`` seconds on thread ``t`` (a sleep: the threads run in parallel)."""
+    ``per_row[t]`` seconds on thread ``t`` (a sleep: the threads run in parallel);
+    ``log`` gets (thread, chunk, rows) per chunk."""
     import time
 
     from spnkit.kernels.claim import claim_chunk
 
-    def kernel(bounds, own, nxt, done, t0, t1):
+    def kernel(bounds, own, nxt, t0, t1):
         for t in range(t0, t1):
             while (ci := claim_chunk(own, nxt, t)) >= 0:
                 nb = int(bounds[ci + 1] - bounds[ci])
-                log.append((t, ci))
+                log.append((t, ci, nb))
                 time.sleep(nb * per_row[t])
-                done[t] += nb
     return kernel
+
+
+def _rows_by_thread(log, T):
+    return [sum(nb for t, _, nb in log if t == u) for u in range(T)]
 
 
 def test_a_stalled_thread_leaves_its_chunks_to_the_others():
@@ -167,15 +171,15 @@ def test_a_stalled_thread_leaves_its_chunks_to_the_others():
     log = []
     work = _sleeping_kernel([0.0, 0.0], log)
 
-    def kernel(bounds, own, nxt, done, t0, t1):
+    def kernel(bounds, own, nxt, t0, t1):
         if t0 == 1:
             time.sleep(0.5)  # thread 1 starts after thread 0 has taken every chunk
-        work(bounds, own, nxt, done, t0, t1)
+        work(bounds, own, nxt, t0, t1)
 
     s = _threads.split(1024, 2, 128, 192)
     _threads.run_split(kernel, s)
-    assert sorted(ci for _, ci in log) == list(range(s.bounds.size - 1))
-    assert {t for t, _ in log} == {0} and s.done.tolist() == [1024, 0]
+    assert sorted(ci for _, ci, _ in log) == list(range(s.bounds.size - 1))
+    assert _rows_by_thread(log, 2) == [1024, 0]
 
 
 def test_the_faster_thread_takes_the_slower_ones_chunks():
@@ -184,6 +188,7 @@ def test_the_faster_thread_takes_the_slower_ones_chunks():
     log = []
     s = _threads.split(1024, 2, 128, 192)  # 4 chunks of 128 rows per thread
     _threads.run_split(_sleeping_kernel([2e-5, 6e-5], log), s)  # thread 1 three times slower
-    assert sorted(ci for _, ci in log) == list(range(8))
-    assert s.done.sum() == 1024 and s.done[0] >= 640, s.done  # (about 768: 6 chunks of 8)
-    assert any(t == 0 and ci >= 4 for t, ci in log)  # from thread 1's run
+    assert sorted(ci for _, ci, _ in log) == list(range(8))
+    rows = _rows_by_thread(log, 2)
+    assert sum(rows) == 1024 and rows[0] >= 640, rows  # (about 768: 6 chunks of 8)
+    assert any(t == 0 and ci >= 4 for t, ci, _ in log)  # from thread 1's run
